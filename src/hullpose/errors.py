@@ -1,0 +1,23 @@
+"""Exceptions raised by hullpose.
+
+Every error a user can cause (a bad calibration file, a missing frame, an empty silhouette) is a
+:class:`HullposeError`; the CLI prints its message on one line and exits non-zero.
+"""
+
+from __future__ import annotations
+
+
+class HullposeError(Exception):
+    """Base class of every error hullpose raises on bad input."""
+
+
+class CalibrationError(HullposeError):
+    """A calibration file is missing, malformed or physically impossible."""
+
+
+class CaptureError(HullposeError):
+    """A capture folder is incomplete or inconsistent (frames, image sizes, unreadable files)."""
+
+
+class ReconstructionError(HullposeError):
+    """A frame cannot be reconstructed (empty silhouette, disjoint frusta, empty hull)."""
