@@ -1,0 +1,107 @@
+"""The 18-keypoint skeleton model and the ``keypoints3d.json`` result format.
+
+Axis legend: F frames, J = 18 keypoints.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from hullpose.errors import HullposeError
+
+#: The 18 keypoints in the order of every result file (left/right are the person's own).
+KEYPOINT_NAMES: tuple[str, ...] = (
+    "head", "neck", "chest", "pelvis",
+    "left_shoulder", "left_elbow", "left_hand",
+    "right_shoulder", "right_elbow", "right_hand",
+    "left_hip", "left_knee", "left_ankle", "left_foot",
+    "right_hip", "right_knee", "right_ankle", "right_foot",
+)  # fmt: skip
+INDEX: dict[str, int] = {name: i for i, name in enumerate(KEYPOINT_NAMES)}
+
+#: Bones of the model, parent -> child.
+BONES: tuple[tuple[str, str], ...] = (
+    ("head", "neck"), ("neck", "chest"), ("chest", "pelvis"),
+    ("chest", "left_shoulder"), ("left_shoulder", "left_elbow"), ("left_elbow", "left_hand"),
+    ("chest", "right_shoulder"), ("right_shoulder", "right_elbow"), ("right_elbow", "right_hand"),
+    ("pelvis", "left_hip"), ("left_hip", "left_knee"), ("left_knee", "left_ankle"), ("left_ankle", "left_foot"),
+    ("pelvis", "right_hip"), ("right_hip", "right_knee"), ("right_knee", "right_ankle"), ("right_ankle", "right_foot"),
+)  # fmt: skip
+
+#: Index of each keypoint's mirror image (left <-> right), for side swaps.
+MIRROR: tuple[int, ...] = tuple(
+    INDEX[n.replace("left_", "right_")] if n.startswith("left_")
+    else INDEX[n.replace("right_", "left_")] if n.startswith("right_") else i
+    for i, n in enumerate(KEYPOINT_NAMES)
+)  # fmt: skip
+
+
+def write_keypoints(
+    path: Path,
+    frames: list[int],
+    keypoints: np.ndarray,
+    *,
+    units: str = "m",
+    up: str = "+z",
+    fps: float | None = None,
+) -> None:
+    """Write a ``keypoints3d.json`` result.
+
+    Parameters
+    ----------
+    frames : list of int
+        Frame index of each row.
+    keypoints : (F, 18, 4) ndarray
+        x, y, z and confidence; a keypoint not found has confidence 0 (its coordinates are written as null).
+    """
+    kp = np.asarray(keypoints, dtype=float)
+    if kp.ndim != 3 or kp.shape[1:] != (len(KEYPOINT_NAMES), 4) or kp.shape[0] != len(frames):
+        raise ValueError(f"keypoints must be (F={len(frames)}, 18, 4), got {kp.shape}")
+    out_frames = []
+    for f, rows in zip(frames, kp):
+        pts = []
+        for x, y, z, c in rows:
+            if c <= 0 or not all(math.isfinite(v) for v in (x, y, z)):
+                pts.append([None, None, None, 0.0])
+            else:
+                pts.append([round(float(x), 6), round(float(y), 6), round(float(z), 6), round(float(c), 4)])
+        out_frames.append({"frame": int(f), "keypoints3d": pts})
+    doc = {"keypoints": list(KEYPOINT_NAMES), "units": units, "up": up, "fps": fps, "frames": out_frames}
+    Path(path).write_text(json.dumps(doc, separators=(",", ":")))
+
+
+def read_keypoints(path: Path) -> tuple[list[int], np.ndarray, dict]:
+    """Read a result or ground-truth ``keypoints3d.json``.
+
+    Returns the frame indices, an (F, 18, 4) array (x, y, z, confidence; NaN coordinates and confidence 0
+    where missing; ground truth without confidence gets 1) and the file's header fields.
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise HullposeError(f"{path}: not a readable keypoints3d.json ({exc})") from None
+    names = doc.get("keypoints")
+    if names is None or list(names) != list(KEYPOINT_NAMES):
+        raise HullposeError(f"{path}: 'keypoints' must list the 18 hullpose keypoints in order, got {names}")
+    frames, rows = [], []
+    for entry in doc.get("frames", []):
+        pts = entry["keypoints3d"]
+        if len(pts) != len(KEYPOINT_NAMES):
+            raise HullposeError(f"{path}: frame {entry.get('frame')} has {len(pts)} keypoints, expected 18")
+        arr = np.full((len(KEYPOINT_NAMES), 4), np.nan)
+        for j, p in enumerate(pts):
+            xyz = [np.nan if v is None else float(v) for v in p[:3]]
+            conf = float(p[3]) if len(p) > 3 else 1.0
+            if any(math.isnan(v) for v in xyz):
+                conf = 0.0
+            arr[j] = [*xyz, conf]
+        frames.append(int(entry["frame"]))
+        rows.append(arr)
+    header = {k: v for k, v in doc.items() if k != "frames"}
+    kp = np.stack(rows) if rows else np.zeros((0, len(KEYPOINT_NAMES), 4))
+    return frames, kp, header
