@@ -1,0 +1,304 @@
+"""Capture folders: calibration plus per-camera masks, images, videos and clean plates, streamed frame by frame.
+
+Layout (any calibration format of :mod:`hullpose.calibration`)::
+
+    CAPTURE/
+      intri.yml + extri.yml | calibration.toml | calibration/<cam>.txt|yml
+      mask/<cam>/<frame>.png|pbm|jpg      silhouettes (person > 127)
+      images/<cam>/<frame>.jpg|png        RGB frames
+      videos/<cam>.mp4|avi|mov|mkv        RGB video, one per camera
+      background/<cam>.jpg|png|mp4|avi    clean plate image, or a video of the empty scene (per-pixel median)
+
+Frames are matched across cameras by their index (the integer in the file name, or the position in a
+video). Nothing is held in memory beyond the frame being read: videos are read sequentially.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import numpy as np
+
+from hullpose.calibration import load_calibration
+from hullpose.cameras import CameraGroup
+from hullpose.errors import CaptureError
+
+MASK_SUFFIXES = (".png", ".pbm", ".pgm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
+_FRAME_RE = re.compile(r"(\d+)$")
+
+
+def _frame_files(folder: Path, suffixes: tuple[str, ...]) -> dict[int, Path]:
+    """Map frame index -> file for the numbered files of a folder."""
+    out: dict[int, Path] = {}
+    if not folder.is_dir():
+        return out
+    for f in sorted(folder.iterdir()):
+        if f.suffix.lower() not in suffixes:
+            continue
+        m = _FRAME_RE.search(f.stem)
+        if m is None:
+            continue
+        idx = int(m.group(1))
+        if idx in out:
+            raise CaptureError(f"{folder}: two files for frame {idx} ({out[idx].name}, {f.name})")
+        out[idx] = f
+    return out
+
+
+def _find_file(folder: Path, stem: str, suffixes: tuple[str, ...]) -> Path | None:
+    for suf in suffixes:
+        for cand in (folder / f"{stem}{suf}", folder / f"{stem}{suf.upper()}"):
+            if cand.is_file():
+                return cand
+    return None
+
+
+def read_image(path: Path, *, grey: bool = False) -> np.ndarray:
+    """Read an image (RGB, or single-channel with ``grey``) or raise a :class:`CaptureError` naming the file."""
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR)
+    if img is None:
+        raise CaptureError(f"{path}: unreadable image")
+    return img if grey else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+class VideoReader:
+    """Sequential reader of one video file; seeking backwards reopens, seeking forwards skips frames."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self._cap = cv2.VideoCapture(str(self.path))
+        if not self._cap.isOpened():
+            raise CaptureError(f"{self.path}: unreadable video")
+        self.fps = float(self._cap.get(cv2.CAP_PROP_FPS)) or None
+        self.frame_count = int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        self.size = (int(self._cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(self._cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+        self._next = 0
+
+    def read(self, index: int) -> np.ndarray:
+        """The frame at ``index`` as RGB uint8."""
+        if index < self._next:
+            self._cap.release()
+            self._cap = cv2.VideoCapture(str(self.path))
+            self._next = 0
+        if index > self._next + 30:
+            self._cap.set(cv2.CAP_PROP_POS_FRAMES, index)
+            self._next = int(self._cap.get(cv2.CAP_PROP_POS_FRAMES))
+        while self._next < index:
+            if not self._cap.grab():
+                break
+            self._next += 1
+        ok, img = self._cap.read()
+        if not ok or img is None:
+            raise CaptureError(f"{self.path}: cannot read frame {index} (video has {self.frame_count} frames)")
+        self._next = index + 1
+        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+    def close(self) -> None:
+        self._cap.release()
+
+
+@dataclass
+class CameraSource:
+    """Where one camera's data lives inside a capture."""
+
+    name: str
+    masks: dict[int, Path] = field(default_factory=dict)
+    images: dict[int, Path] = field(default_factory=dict)
+    video: Path | None = None
+    video_frames: int = 0
+    background: Path | None = None
+
+    @property
+    def frames(self) -> set[int]:
+        """Frame indices this camera has any data for."""
+        out = set(self.masks) | set(self.images)
+        out |= set(range(self.video_frames))
+        return out
+
+
+@dataclass
+class FrameData:
+    """One synchronized frame: per camera a mask (bool) and/or an RGB image, in camera order."""
+
+    frame: int
+    masks: list[np.ndarray] | None
+    images: list[np.ndarray] | None
+
+
+@dataclass
+class Capture:
+    """A calibrated multi-camera capture folder.
+
+    Use :func:`open_capture` to build one; frames are read lazily with :meth:`read_frame` / :meth:`iter_frames`.
+    """
+
+    root: Path
+    cameras: CameraGroup
+    calibration_format: str
+    sources: list[CameraSource]
+    fps: float | None = None
+    _videos: dict[str, VideoReader] = field(default_factory=dict, repr=False)
+
+    # --- what is there ------------------------------------------------------------------------------------
+    @property
+    def has_masks(self) -> bool:
+        return all(s.masks for s in self.sources)
+
+    @property
+    def has_images(self) -> bool:
+        return all(s.images or s.video for s in self.sources)
+
+    @property
+    def has_backgrounds(self) -> bool:
+        return all(s.background for s in self.sources)
+
+    @property
+    def frames(self) -> list[int]:
+        """Frame indices present in every camera, sorted."""
+        common = set.intersection(*(s.frames for s in self.sources))
+        return sorted(common)
+
+    def frame_report(self) -> list[str]:
+        """One line per camera whose frames differ from the others' (missing or extra), else empty."""
+        all_frames = set.union(*(s.frames for s in self.sources))
+        lines = []
+        for s in self.sources:
+            missing = sorted(all_frames - s.frames)
+            if missing:
+                lines.append(f"camera {s.name}: {len(missing)} frame(s) missing ({_ranges(missing)})")
+        return lines
+
+    # --- reading ----------------------------------------------------------------------------------------------
+    def _video(self, src: CameraSource) -> VideoReader:
+        if src.name not in self._videos:
+            self._videos[src.name] = VideoReader(src.video)
+        return self._videos[src.name]
+
+    def read_mask(self, cam_index: int, frame: int) -> np.ndarray:
+        """The given silhouette of one camera as a boolean (H, W) array."""
+        src = self.sources[cam_index]
+        if frame not in src.masks:
+            raise CaptureError(f"camera {src.name}: no mask for frame {frame}")
+        m = read_image(src.masks[frame], grey=True)
+        self._check_size(cam_index, m, src.masks[frame])
+        return m > 127
+
+    def read_image(self, cam_index: int, frame: int) -> np.ndarray:
+        """The RGB image of one camera, (H, W, 3) uint8, from its image files or its video."""
+        src = self.sources[cam_index]
+        if frame in src.images:
+            path = src.images[frame]
+            img = read_image(path)
+        elif src.video is not None:
+            path = src.video
+            img = self._video(src).read(frame)
+        else:
+            raise CaptureError(f"camera {src.name}: no image for frame {frame}")
+        self._check_size(cam_index, img, path)
+        return img
+
+    def read_background(self, cam_index: int) -> np.ndarray:
+        """The clean plate of one camera, (H, W, 3) uint8; a background video gives its per-pixel median."""
+        src = self.sources[cam_index]
+        if src.background is None:
+            raise CaptureError(f"camera {src.name}: no background/<cam> clean plate")
+        if src.background.suffix.lower() in VIDEO_SUFFIXES:
+            reader = VideoReader(src.background)
+            n = reader.frame_count
+            idx = np.unique(np.linspace(0, max(n - 1, 0), num=min(n, 25)).astype(int)) if n > 0 else [0]
+            stack = np.stack([reader.read(int(i)) for i in idx])
+            reader.close()
+            img = np.median(stack, axis=0).astype(np.uint8)
+        else:
+            img = read_image(src.background)
+        self._check_size(cam_index, img, src.background)
+        return img
+
+    def read_frame(self, frame: int, *, masks: bool = True, images: bool = False) -> FrameData:
+        n = len(self.sources)
+        m = [self.read_mask(i, frame) for i in range(n)] if masks else None
+        im = [self.read_image(i, frame) for i in range(n)] if images else None
+        return FrameData(frame, m, im)
+
+    def iter_frames(self, frames: list[int] | None = None, *, masks: bool = True, images: bool = False) -> Iterator[FrameData]:
+        """Stream frames (default: every common frame) one at a time."""
+        for f in self.frames if frames is None else frames:
+            yield self.read_frame(f, masks=masks, images=images)
+
+    def close(self) -> None:
+        for v in self._videos.values():
+            v.close()
+        self._videos.clear()
+
+    def _check_size(self, cam_index: int, img: np.ndarray, path: Path) -> None:
+        cam = self.cameras[cam_index]
+        h, w = img.shape[:2]
+        if cam.size is None:
+            cam.size = (w, h)
+        elif cam.size != (w, h):
+            raise CaptureError(f"{path}: image is {w}x{h} but the calibration of camera {cam.name} says {cam.size[0]}x{cam.size[1]}")
+
+
+def _ranges(values: list[int]) -> str:
+    """Compact text for a sorted list of ints: ``0-4, 9``."""
+    parts, start, prev = [], values[0], values[0]
+    for v in values[1:] + [None]:
+        if v is not None and v == prev + 1:
+            prev = v
+            continue
+        parts.append(f"{start}" if start == prev else f"{start}-{prev}")
+        if v is not None:
+            start = prev = v
+    return ", ".join(parts[:6]) + (", ..." if len(parts) > 6 else "")
+
+
+def open_capture(root: Path | str, *, up: str = "+z", units: str = "m", strict_frames: bool = False) -> Capture:
+    """Open a capture folder: read its calibration and index its per-camera files.
+
+    Every calibrated camera must have masks, images or a video; image sizes are checked against the
+    calibration on the first frame. With ``strict_frames`` unequal frame sets are an error, otherwise
+    only frames common to all cameras are used (and :meth:`Capture.frame_report` says what is missing).
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise CaptureError(f"{root}: not a folder")
+    fmt, group = load_calibration(root, up=up, units=units)
+    sources = []
+    fps = None
+    for cam in group:
+        src = CameraSource(cam.name)
+        src.masks = _frame_files(root / "mask" / cam.name, MASK_SUFFIXES) or _frame_files(root / "masks" / cam.name, MASK_SUFFIXES)
+        src.images = _frame_files(root / "images" / cam.name, IMAGE_SUFFIXES)
+        src.video = _find_file(root / "videos", cam.name, VIDEO_SUFFIXES)
+        if src.video is not None:
+            reader = VideoReader(src.video)
+            src.video_frames = reader.frame_count
+            fps = fps or reader.fps
+            reader.close()
+        src.background = _find_file(root / "background", cam.name, IMAGE_SUFFIXES + VIDEO_SUFFIXES)
+        if not src.frames:
+            raise CaptureError(
+                f"{root}: camera {cam.name} is in the calibration but has no frames "
+                f"(no mask/{cam.name}/, images/{cam.name}/ or videos/{cam.name}.*)"
+            )
+        sources.append(src)
+    cap = Capture(root, group, fmt, sources, fps)
+    report = cap.frame_report()
+    if report and strict_frames:
+        raise CaptureError(f"{root}: cameras have unequal frames: " + "; ".join(report))
+    if not cap.frames:
+        raise CaptureError(f"{root}: no frame is present in every camera: " + "; ".join(report))
+    # check image sizes now, on the first common frame, so a mismatch fails before any work
+    first = cap.frames[0]
+    for i, src in enumerate(sources):
+        if src.masks:
+            cap.read_mask(i, first if first in src.masks else min(src.masks))
+        if src.images or src.video:
+            cap.read_image(i, first)
+    return cap
