@@ -1,0 +1,171 @@
+"""Silhouettes: given masks, background subtraction against a clean plate, or an adaptive video model.
+
+Background subtraction follows the brightness/chromaticity split of Horprasert, Harwood & Davis (1999):
+each pixel's colour ``I`` is compared with the plate's ``B`` as a brightness ratio ``a = I.B / |B|^2`` and a
+chromaticity distortion ``|I - a B|``. A cast shadow darkens the floor (``a < 1``) but keeps its colour
+direction (small distortion), so it stays background; a person changes the colour direction or the
+brightness a lot. A global gain (camera auto-exposure) is estimated first and divided out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numba import njit, prange
+
+
+@dataclass(frozen=True)
+class SubtractionParams:
+    """Thresholds of :func:`subtract_background` (colours are 0-255 per channel)."""
+
+    #: Colour-direction change (radians between the RGB vectors of image and plate) above which a pixel
+    #: is foreground; shadows and gain changes keep the direction.
+    chroma_angle: float = 0.06
+    #: Brightness ratio below which a pixel is too dark to be a shadow (foreground).
+    shadow_min_brightness: float = 0.4
+    #: Brightness ratio above which a pixel is foreground (brighter than the plate).
+    max_brightness: float = 1.3
+    #: Absolute colour difference (grey levels, summed over channels) under which a pixel is background.
+    noise_floor: float = 30.0
+    #: Gaussian blur sigma (pixels) applied to image and plate against sensor noise.
+    blur_sigma: float = 0.0
+    #: Radius (pixels) of the morphological opening / closing.
+    morph_radius: int = 1
+    #: Pixels peeled off the silhouette's boundary: mixed pixels (anti-aliasing, defocus, JPEG ringing)
+    #: change colour even when the person covers less than half of them, so the changed region is one
+    #: pixel too wide; measured on the shared RGB captures, 1 pixel raises IoU by 0.5-2.5 points.
+    boundary_erode: int = 1
+    #: Connected components smaller than this share of the largest one are dropped.
+    min_component_fraction: float = 0.02
+    #: Fill holes enclosed by the silhouette that are smaller than this share of its area.
+    max_hole_fraction: float = 0.01
+
+
+def binarize_mask(mask: np.ndarray, threshold: int = 127) -> np.ndarray:
+    """A given mask (uint8 or bool, (H, W) or (H, W, C)) as a boolean silhouette (person = True)."""
+    m = np.asarray(mask)
+    if m.ndim == 3:
+        m = m.max(axis=2)
+    if m.dtype == bool:
+        return m.copy()
+    return m > threshold
+
+
+def _disk(radius: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+
+
+def clean_silhouette(fg: np.ndarray, params: SubtractionParams = SubtractionParams()) -> np.ndarray:
+    """Morphological opening and closing, removal of small components and small holes."""
+    m = fg.astype(np.uint8)
+    if params.morph_radius > 0:
+        k = _disk(params.morph_radius)
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, k)
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k)
+    if params.boundary_erode > 0:
+        m = cv2.erode(m, _disk(params.boundary_erode))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    if n <= 1:
+        return np.zeros(fg.shape, bool)
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    keep = np.zeros(n, bool)
+    keep[1:] = areas >= params.min_component_fraction * areas.max()
+    out = keep[labels]
+    # fill small enclosed holes (noise inside the body), keep large ones (e.g. between arm and torso)
+    nh, hl, hstats, _ = cv2.connectedComponentsWithStats((~out).astype(np.uint8), connectivity=4)
+    x, y, w, h = (hstats[:, k] for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+    touches_border = (x == 0) | (y == 0) | (x + w == out.shape[1]) | (y + h == out.shape[0])
+    small_hole = ~touches_border & (hstats[:, cv2.CC_STAT_AREA] <= params.max_hole_fraction * out.sum())
+    if small_hole.any():
+        out |= small_hole[hl]
+    return out
+
+
+def subtract_background(
+    image: np.ndarray, plate: np.ndarray, params: SubtractionParams = SubtractionParams()
+) -> np.ndarray:
+    """Silhouette of whatever is in ``image`` but not in the clean ``plate``.
+
+    Parameters
+    ----------
+    image, plate : (H, W, 3) uint8 ndarray
+        The frame and the empty scene from the same camera (RGB).
+
+    Returns
+    -------
+    (H, W) ndarray of bool
+        True on the person; cast shadows and sensor noise are background.
+    """
+    if image.shape != plate.shape or image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"image {image.shape} and clean plate {plate.shape} must both be (H, W, 3)")
+    I = np.ascontiguousarray(image)
+    B = np.ascontiguousarray(plate)
+    if params.blur_sigma > 0:
+        I = cv2.GaussianBlur(I, (0, 0), params.blur_sigma)
+        B = cv2.GaussianBlur(B, (0, 0), params.blur_sigma)
+    gain = _global_gain(I, B)
+    fg = _classify_pixels(
+        I, B, gain, np.sin(params.chroma_angle), params.shadow_min_brightness, params.max_brightness, params.noise_floor
+    )
+    return clean_silhouette(fg, params)
+
+
+def _global_gain(I: np.ndarray, B: np.ndarray, step: int = 4) -> float:
+    """Median brightness ratio image/plate over the calmer half of a pixel subsample (auto-exposure)."""
+    i = I[::step, ::step].reshape(-1, 3).astype(np.float32)
+    b = B[::step, ::step].reshape(-1, 3).astype(np.float32)
+    diff = np.abs(i - b).sum(axis=1)
+    calm = diff <= np.median(diff)
+    if not calm.any():
+        return 1.0
+    return float(np.median(i[calm].sum(axis=1) / np.maximum(b[calm].sum(axis=1), 1.0)))
+
+
+@njit(cache=True, parallel=True)
+def _classify_pixels(I, B, gain, sin_angle, min_alpha, max_alpha, noise_floor):  # pragma: no cover - numba
+    """Per pixel: brightness ratio, colour-direction change and absolute difference against the plate."""
+    h, w = I.shape[0], I.shape[1]
+    out = np.zeros((h, w), np.bool_)
+    for y in prange(h):
+        for x in range(w):
+            i0, i1, i2 = float(I[y, x, 0]), float(I[y, x, 1]), float(I[y, x, 2])
+            b0, b1, b2 = gain * B[y, x, 0], gain * B[y, x, 1], gain * B[y, x, 2]
+            diff = abs(i0 - b0) + abs(i1 - b1) + abs(i2 - b2)
+            if diff <= noise_floor:
+                continue
+            bb = max(b0 * b0 + b1 * b1 + b2 * b2, 1.0)
+            alpha = (i0 * b0 + i1 * b1 + i2 * b2) / bb
+            if alpha < min_alpha or alpha > max_alpha:
+                out[y, x] = True
+                continue
+            c0, c1, c2 = i0 - alpha * b0, i1 - alpha * b1, i2 - alpha * b2
+            ii = max(i0 * i0 + i1 * i1 + i2 * i2, 1.0)
+            out[y, x] = (c0 * c0 + c1 * c1 + c2 * c2) > sin_angle * sin_angle * ii
+    return out
+
+
+class AdaptiveBackground:
+    """Fallback when a camera has no clean plate: OpenCV's MOG2 model learnt over the video itself.
+
+    Shadows that MOG2 detects (value 127) are background.
+    """
+
+    def __init__(self, history: int = 200, var_threshold: float = 16.0, params: SubtractionParams = SubtractionParams()):
+        self._model = cv2.createBackgroundSubtractorMOG2(history=history, varThreshold=var_threshold, detectShadows=True)
+        self.params = params
+
+    def learn(self, image: np.ndarray) -> None:
+        self._model.apply(cv2.cvtColor(image, cv2.COLOR_RGB2BGR), learningRate=-1)
+
+    def apply(self, image: np.ndarray) -> np.ndarray:
+        fg = self._model.apply(cv2.cvtColor(image, cv2.COLOR_RGB2BGR), learningRate=0)
+        return clean_silhouette(fg == 255, self.params)
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    """Intersection over union of two boolean masks (1.0 when both are empty)."""
+    a, b = np.asarray(a, bool), np.asarray(b, bool)
+    union = np.logical_or(a, b).sum()
+    return 1.0 if union == 0 else float(np.logical_and(a, b).sum() / union)
