@@ -23,7 +23,9 @@ Both methods are *hybrid* directional thinning schemes (Palágyi et al. 2001): a
 parallel, every border point (for the subiteration's directions) that is simple and not an end point, then
 visits the marked points one by one and deletes each that is *still* simple and not an end point. The
 sequential re-check makes every deletion topology-preserving on its own, so the result has the topology of the
-input, and passes repeat until one deletes nothing, so the result contains no deletable point.
+input, and passes repeat until one deletes nothing, so the result contains no deletable point. The marked points
+are visited in increasing order of their number of foreground neighbours, which leaves fewer spurious branches
+than scan order (measurements in :func:`hullpose._thinning_kernels.thin_flat`).
 
 ``"2-subiteration"``
     Passes of two subiterations, over the direction sets {U, N, E} and {D, S, W}: the refinement used by the
@@ -172,8 +174,10 @@ def thin(volume, *, method: str = "2-subiteration") -> np.ndarray:
     -----
     The work is done on the foreground's bounding box plus one voxel of background, with a list of border
     points as candidates instead of rescans of the grid, and simple points looked up in a table
-    (:func:`simple_table`; the first call in a process loads it from disk, or builds it in ~0.75 s). A
-    capsule figure 256 voxels tall (~345k voxels) thins in ~40-50 ms on one core.
+    (:func:`simple_table`; the first call in a process loads it from disk, or builds it in ~0.75 s). On one
+    core, hulls carved from the shared captures at grid height 256 (210k-265k voxels) thin in 35-60 ms and
+    capsule figures 256 voxels tall (~345k voxels) in 45-60 ms, 9-15x faster than
+    ``skimage.morphology.skeletonize`` (see ``benchmarks/bench_thinning.py``).
 
     The 2-subiteration scheme peels the diagonal directions unevenly: on thick, slightly tilted tubes it can
     leave short spurious branches (extra end points) that the 6-subiteration scheme does not; prune short
