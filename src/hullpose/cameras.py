@@ -138,7 +138,10 @@ class Camera:
             homog = np.hstack([px[:, 0, :], ones]) @ np.linalg.inv(self.K).T
             return homog[:, :2]
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
-        out = cv2.undistortPointsIter(px, self.K, self.dist, None, None, crit)
+        if hasattr(cv2, "undistortPointsIter"):  # OpenCV 4.x names the iterating variant separately
+            out = cv2.undistortPointsIter(px, self.K, self.dist, None, None, crit)
+        else:
+            out = cv2.undistortPoints(px, self.K, self.dist, None, None, None, crit)
         return out[:, 0, :]
 
     def backproject(self, pixels: np.ndarray) -> np.ndarray:

@@ -1,0 +1,248 @@
+"""The per-frame pipeline and whole-capture runs.
+
+silhouettes → bounding box and visual hull → 3D thinning → skeleton graph → 18-keypoint registration,
+then (over frames) tracking, and the exports. :class:`Reconstructor` runs the stages for one frame and
+times each; :func:`run_capture` streams a capture through it, logging every frame to ``log.jsonl``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from hullpose.capture import Capture, open_capture
+from hullpose.carving import visual_hull
+from hullpose.errors import CaptureError, HullposeError
+from hullpose.silhouettes import AdaptiveBackground, SubtractionParams, binarize_mask, subtract_background
+from hullpose.volume import DEFAULT_GRID_HEIGHT, Volume
+
+SILHOUETTE_SOURCES = ("auto", "mask", "subtract", "adaptive")
+
+
+@dataclass(frozen=True)
+class PipelineOptions:
+    """Settings of the per-frame pipeline (CLI options map onto these)."""
+
+    #: Voxels along the longest side of the person's bounding box.
+    grid_height: int = DEFAULT_GRID_HEIGHT
+    #: Where silhouettes come from: given masks, plate subtraction, an adaptive video model, or auto.
+    silhouettes: str = "auto"
+    #: A voxel survives when inside this many silhouettes (default: all cameras).
+    min_views: int | None = None
+    #: Test voxel footprints instead of centres when carving.
+    conservative: bool = False
+    #: Thinning algorithm (see :func:`hullpose.thinning.thin`).
+    thinning: str = "2-subiteration"
+    subtraction: SubtractionParams = field(default_factory=SubtractionParams)
+
+    def __post_init__(self) -> None:
+        if self.silhouettes not in SILHOUETTE_SOURCES:
+            raise ValueError(f"silhouettes must be one of {SILHOUETTE_SOURCES}, got {self.silhouettes!r}")
+        if self.grid_height < 16:
+            raise ValueError(f"grid_height must be at least 16, got {self.grid_height}")
+
+
+@dataclass
+class FrameResult:
+    """What the pipeline made of one frame."""
+
+    frame: int
+    status: str  # "ok", "partial" or "failed"
+    reason: str = ""
+    stage: str = ""
+    keypoints: np.ndarray | None = None  # (18, 4): x, y, z, confidence
+    timings: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def log_record(self) -> dict:
+        return {
+            "frame": self.frame,
+            "stage": self.stage,
+            "status": self.status,
+            "reason": self.reason,
+            "notes": self.notes,
+            "timings_ms": {k: round(v * 1000, 2) for k, v in self.timings.items()},
+        }
+
+
+class Reconstructor:
+    """Runs the pipeline stages on frames of one capture.
+
+    The clean plates (or the adaptive background model) are prepared once, on first use.
+    """
+
+    def __init__(self, capture: Capture, options: PipelineOptions = PipelineOptions()):
+        self.capture = capture
+        self.options = options
+        self.source = self._silhouette_source()
+        self._plates: list[np.ndarray] | None = None
+        self._adaptive: list[AdaptiveBackground] | None = None
+
+    def _silhouette_source(self) -> str:
+        cap, want = self.capture, self.options.silhouettes
+        if want == "auto":
+            if cap.has_masks:
+                return "mask"
+            if cap.has_images and cap.has_backgrounds:
+                return "subtract"
+            if cap.has_images:
+                return "adaptive"
+            raise CaptureError(f"{cap.root}: no masks, images or videos to make silhouettes from")
+        if want == "mask" and not cap.has_masks:
+            raise CaptureError(f"{cap.root}: --silhouettes mask, but not every camera has mask/<cam>/ files")
+        if want in ("subtract", "adaptive") and not cap.has_images:
+            raise CaptureError(f"{cap.root}: --silhouettes {want} needs images/<cam>/ or videos/<cam>.* for every camera")
+        if want == "subtract" and not cap.has_backgrounds:
+            raise CaptureError(f"{cap.root}: --silhouettes subtract needs a clean plate background/<cam>.* for every camera")
+        return want
+
+    # --- stages ---------------------------------------------------------------------------------------
+    def silhouettes(self, frame: int) -> list[np.ndarray]:
+        """One boolean silhouette per camera for ``frame``."""
+        cap = self.capture
+        n = len(cap.cameras)
+        if self.source == "mask":
+            return [binarize_mask(cap.read_mask(i, frame)) for i in range(n)]
+        if self.source == "subtract":
+            if self._plates is None:
+                self._plates = [cap.read_background(i) for i in range(n)]
+            return [subtract_background(cap.read_image(i, frame), self._plates[i], self.options.subtraction) for i in range(n)]
+        if self._adaptive is None:
+            self._adaptive = self._learn_adaptive()
+        return [self._adaptive[i].apply(cap.read_image(i, frame)) for i in range(n)]
+
+    def _learn_adaptive(self, samples: int = 60) -> list[AdaptiveBackground]:
+        frames = self.capture.frames
+        pick = [frames[int(k)] for k in np.linspace(0, len(frames) - 1, num=min(samples, len(frames)))]
+        models = [AdaptiveBackground(history=len(pick), params=self.options.subtraction) for _ in self.capture.cameras]
+        for i, model in enumerate(models):
+            for f in pick:
+                model.learn(self.capture.read_image(i, f))
+        return models
+
+    def hull(self, masks: list[np.ndarray]) -> Volume:
+        o = self.options
+        return visual_hull(self.capture.cameras, masks, grid_height=o.grid_height, min_views=o.min_views, conservative=o.conservative)
+
+    def skeleton(self, volume: Volume) -> Volume:
+        from hullpose.thinning import thin
+
+        return volume.with_occupancy(thin(volume.occupancy, method=self.options.thinning), kind="skeleton")
+
+    def keypoints(self, frame: int) -> FrameResult:
+        """Run every stage on one frame; never raises for a bad frame, the result says what went wrong."""
+        res = FrameResult(frame, "failed")
+        stage = "silhouettes"
+        try:
+            t = time.perf_counter()
+            masks = self.silhouettes(frame)
+            res.timings["silhouettes"] = time.perf_counter() - t
+            stage = "hull"
+            t = time.perf_counter()
+            hull = self.hull(masks)
+            res.timings["hull"] = time.perf_counter() - t
+            res.notes += hull.meta.get("box_notes", [])
+            stage = "thinning"
+            t = time.perf_counter()
+            skel = self.skeleton(hull)
+            res.timings["thinning"] = time.perf_counter() - t
+            stage = "registration"
+            from hullpose.registration import register  # lands with the registration issue
+
+            t = time.perf_counter()
+            reg = register(skel, hull, up=self.capture.cameras.up_vector)
+            res.timings["registration"] = time.perf_counter() - t
+            res.keypoints = reg.keypoints
+            res.notes += reg.notes
+            res.status = "ok" if np.all(reg.keypoints[:, 3] > 0) else "partial"
+            res.reason = reg.reason
+            res.stage = "done"
+        except ImportError as exc:
+            res.stage, res.reason = stage, f"stage '{stage}' is not implemented yet ({exc.name})"
+        except HullposeError as exc:
+            res.stage, res.reason = stage, str(exc)
+        res.timings["total"] = sum(v for k, v in res.timings.items() if k != "total")
+        return res
+
+
+def carve_frame(capture_path: str | Path, frame: int, grid_height: int = DEFAULT_GRID_HEIGHT, **options) -> Volume:
+    """The visual hull of one frame of a capture folder (convenience for scripts and benchmarks)."""
+    cap = open_capture(capture_path)
+    rec = Reconstructor(cap, PipelineOptions(grid_height=grid_height, **options))
+    return rec.hull(rec.silhouettes(frame))
+
+
+def parse_frames(spec: str | None, available: list[int]) -> list[int]:
+    """Frames selected by ``START:STOP[:STEP]`` (Python slice semantics on frame indices) or ``N``."""
+    if not spec:
+        return list(available)
+    try:
+        if ":" in spec:
+            parts = [int(p) if p.strip() else None for p in spec.split(":")]
+            if len(parts) > 3:
+                raise ValueError
+            start, stop, step = (parts + [None, None])[:3]
+            lo = available[0] if start is None else start
+            hi = available[-1] + 1 if stop is None else stop
+            wanted = set(range(lo, hi, step or 1))
+        else:
+            wanted = {int(spec)}
+    except ValueError:
+        raise HullposeError(f"--frames must look like START:STOP[:STEP] or N, got {spec!r}") from None
+    chosen = [f for f in available if f in wanted]
+    if not chosen:
+        raise HullposeError(f"--frames {spec} selects none of the capture's frames ({available[0]}..{available[-1]})")
+    return chosen
+
+
+def run_capture(
+    capture: Capture,
+    out_dir: Path,
+    *,
+    frames: Iterable[int] | None = None,
+    options: PipelineOptions = PipelineOptions(),
+    track: bool = True,
+    on_frame: Callable[[FrameResult], None] | None = None,
+) -> list[FrameResult]:
+    """Reconstruct frames of a capture into ``out_dir``: ``keypoints3d.json`` and the per-frame ``log.jsonl``."""
+    from hullpose.keypoints import KEYPOINT_NAMES, write_keypoints
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rec = Reconstructor(capture, options)
+    results: list[FrameResult] = []
+    with open(out_dir / "log.jsonl", "w") as log:
+        for f in capture.frames if frames is None else frames:
+            res = rec.keypoints(f)
+            results.append(res)
+            log.write(json.dumps(res.log_record()) + "\n")
+            log.flush()
+            if on_frame is not None:
+                on_frame(res)
+    kp = np.full((len(results), len(KEYPOINT_NAMES), 4), np.nan)
+    kp[..., 3] = 0
+    for i, r in enumerate(results):
+        if r.keypoints is not None:
+            kp[i] = r.keypoints
+    if track and any(r.keypoints is not None for r in results):
+        try:
+            from hullpose.tracking import track_keypoints
+        except ImportError:
+            pass  # tracking lands in its own issue; per-frame results are written as they are
+        else:
+            kp = track_keypoints(kp, fps=capture.fps)
+    write_keypoints(
+        out_dir / "keypoints3d.json",
+        [r.frame for r in results],
+        kp,
+        units=capture.cameras.units,
+        up=capture.cameras.up,
+        fps=capture.fps,
+    )
+    return results
+

@@ -1,0 +1,207 @@
+"""Voxel volumes: the person's bounding box by frustum intersection, the adaptive isotropic grid, I/O.
+
+Section 4.1 of the reference method: each silhouette's bounding rectangle is back-projected into a
+frustum; the intersection of all frusta bounds the person, and its axis-aligned box becomes a grid of
+isotropic voxels whose longest side has ``grid_height`` voxels (256 by default).
+
+The grid's axes are the world's axes: ``occupancy[i, j, k]`` is the voxel centred at
+``origin + voxel_size * (i, j, k)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+from scipy.optimize import linprog
+
+from hullpose.cameras import CameraGroup
+from hullpose.errors import ReconstructionError
+
+DEFAULT_GRID_HEIGHT = 256
+
+
+@dataclass
+class Volume:
+    """A boolean voxel grid placed in the world.
+
+    Attributes
+    ----------
+    occupancy : (X, Y, Z) ndarray of bool
+        True where the voxel is inside the object.
+    origin : (3,) ndarray
+        World coordinates of the centre of voxel ``[0, 0, 0]``.
+    voxel_size : float
+        Edge length of a voxel, world units.
+    """
+
+    occupancy: np.ndarray
+    origin: np.ndarray
+    voxel_size: float
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.occupancy = np.asarray(self.occupancy, dtype=bool)
+        if self.occupancy.ndim != 3:
+            raise ValueError(f"occupancy must be a 3D array, got {self.occupancy.ndim}D")
+        self.origin = np.asarray(self.origin, dtype=float).reshape(3)
+        self.voxel_size = float(self.voxel_size)
+        if self.voxel_size <= 0:
+            raise ValueError(f"voxel_size must be positive, got {self.voxel_size}")
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.occupancy.shape  # type: ignore[return-value]
+
+    @property
+    def count(self) -> int:
+        """Number of occupied voxels."""
+        return int(self.occupancy.sum())
+
+    @property
+    def volume(self) -> float:
+        """Occupied volume, world units cubed."""
+        return self.count * self.voxel_size**3
+
+    def to_world(self, ijk: np.ndarray) -> np.ndarray:
+        """Voxel indices (N, 3) (float allowed) to world coordinates (N, 3)."""
+        return self.origin + np.asarray(ijk, dtype=float) * self.voxel_size
+
+    def to_voxel(self, xyz: np.ndarray) -> np.ndarray:
+        """World coordinates (N, 3) to fractional voxel indices (N, 3)."""
+        return (np.asarray(xyz, dtype=float) - self.origin) / self.voxel_size
+
+    def contains(self, xyz: np.ndarray) -> np.ndarray:
+        """For world points (N, 3): is the voxel they fall in occupied? (False outside the grid.)"""
+        idx = np.rint(self.to_voxel(np.atleast_2d(xyz))).astype(int)
+        inside = np.all((idx >= 0) & (idx < np.array(self.shape)), axis=1)
+        out = np.zeros(len(idx), bool)
+        out[inside] = self.occupancy[tuple(idx[inside].T)]
+        return out
+
+    def points(self) -> np.ndarray:
+        """World coordinates (N, 3) of every occupied voxel centre."""
+        return self.to_world(np.argwhere(self.occupancy))
+
+    def with_occupancy(self, occupancy: np.ndarray, **meta) -> "Volume":
+        """The same grid placement with other contents (e.g. the skeleton)."""
+        return Volume(occupancy, self.origin.copy(), self.voxel_size, {**self.meta, **meta})
+
+    # --- I/O -------------------------------------------------------------------------------------------
+    def save(self, path: Path) -> None:
+        """Save as ``.npz`` (occupancy bit-packed, origin, voxel_size, shape)."""
+        np.savez_compressed(
+            path,
+            occupancy=np.packbits(self.occupancy.ravel()),
+            shape=np.array(self.shape),
+            origin=self.origin,
+            voxel_size=np.array(self.voxel_size),
+        )
+
+    @classmethod
+    def load(cls, path: Path) -> "Volume":
+        with np.load(path) as z:
+            shape = tuple(int(v) for v in z["shape"])
+            occ = np.unpackbits(z["occupancy"])[: int(np.prod(shape))].reshape(shape).astype(bool)
+            return cls(occ, z["origin"], float(z["voxel_size"]))
+
+    def surface_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """Marching-cubes surface of the occupied voxels: vertices (V, 3) in world units and faces (F, 3)."""
+        from skimage.measure import marching_cubes
+
+        if not self.occupancy.any():
+            raise ReconstructionError("the volume is empty: no surface to mesh")
+        padded = np.pad(self.occupancy, 1).astype(np.float32)
+        verts, faces, _, _ = marching_cubes(padded, level=0.5)
+        return self.to_world(verts - 1.0), faces
+
+
+# --- bounding box by frustum intersection -------------------------------------------------------------------
+def silhouette_rect(mask: np.ndarray) -> tuple[float, float, float, float] | None:
+    """Bounding rectangle ``(u0, v0, u1, v1)`` of a silhouette, widened by half a pixel; None if empty."""
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask, dtype=bool).view(np.uint8))
+    if w == 0 or h == 0:
+        return None
+    return (x - 0.5, y - 0.5, x + w - 0.5, y + h - 0.5)
+
+
+@dataclass
+class BoxResult:
+    """The bounding box of the person and what each camera contributed."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    used: list[str]
+    notes: list[str]
+
+
+def bounding_box(cameras: CameraGroup, masks: list[np.ndarray], *, margin: float = 0.0) -> BoxResult:
+    """Axis-aligned box of the intersection of the silhouettes' bounding-rectangle frusta.
+
+    A camera whose silhouette is empty is left out (and said so in ``notes``); a side of a rectangle that
+    touches the image border is not a bound (the person may go on outside the image) and is dropped.
+
+    Parameters
+    ----------
+    margin : float
+        Added on every side, world units.
+
+    Raises
+    ------
+    ReconstructionError
+        Fewer than two cameras see anything, or the frusta do not intersect in a bounded region.
+    """
+    rows, used, notes = [], [], []
+    for cam, mask in zip(cameras, masks):
+        rect = silhouette_rect(mask)
+        if rect is None:
+            notes.append(f"camera {cam.name}: empty silhouette, not used for the bounding box")
+            continue
+        h, w = mask.shape
+        planes = cam.frustum(rect)
+        touch = [rect[0] <= 0, rect[2] >= w - 1, rect[1] <= 0, rect[3] >= h - 1]  # left, right, top, bottom
+        if any(touch):
+            sides = [s for s, t in zip(("left", "right", "top", "bottom"), touch) if t]
+            notes.append(f"camera {cam.name}: silhouette touches the image border ({', '.join(sides)}); that side is not a bound")
+        keep = [i for i in range(4) if not touch[i]] + [4]
+        rows.append(planes[keep])
+        used.append(cam.name)
+    if len(used) < 2:
+        raise ReconstructionError(f"only {len(used)} camera(s) see the person; a visual hull needs at least 2")
+    A = np.vstack(rows)
+    # normalise each half-space so the LP is well conditioned
+    A = A / np.linalg.norm(A[:, :3], axis=1, keepdims=True)
+    lo, hi = np.zeros(3), np.zeros(3)
+    for axis in range(3):
+        for sign, target in ((1.0, lo), (-1.0, hi)):
+            c = np.zeros(3)
+            c[axis] = sign
+            res = linprog(c, A_ub=A[:, :3], b_ub=-A[:, 3], bounds=[(None, None)] * 3, method="highs")
+            if res.status == 2:
+                raise ReconstructionError("the cameras' frusta do not intersect: check the calibration (or the silhouettes)")
+            if res.status == 3:
+                raise ReconstructionError("the cameras' frusta intersect in an unbounded region: too few cameras see the person from different sides")
+            if res.status != 0:
+                raise ReconstructionError(f"bounding-box linear program failed: {res.message}")
+            target[axis] = res.x[axis]
+    if np.any(hi - lo <= 0):
+        raise ReconstructionError("the cameras' frusta intersect in a degenerate (flat) region")
+    return BoxResult(lo - margin, hi + margin, used, notes)
+
+
+def grid_for_box(lo: np.ndarray, hi: np.ndarray, grid_height: int = DEFAULT_GRID_HEIGHT) -> tuple[np.ndarray, float, tuple[int, int, int]]:
+    """Isotropic grid over a box: the longest side gets ``grid_height`` voxels.
+
+    Returns the centre of voxel [0, 0, 0], the voxel size and the grid shape; voxel centres cover the box.
+    """
+    if grid_height < 8:
+        raise ValueError(f"grid_height must be at least 8, got {grid_height}")
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    ext = hi - lo
+    voxel = float(ext.max() / grid_height)
+    shape = tuple(int(max(1, np.ceil(e / voxel - 1e-9))) for e in ext)
+    centre = (lo + hi) / 2
+    origin = centre - voxel * (np.array(shape) - 1) / 2
+    return origin, voxel, shape  # type: ignore[return-value]
