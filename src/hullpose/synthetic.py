@@ -38,6 +38,8 @@ from __future__ import annotations
 
 import json
 import math
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -927,58 +929,73 @@ class _Room:
             self.posters.append(items)
         self.floor_rgb = np.array([[150, 142, 128], [88, 84, 80]], float) * rng.uniform(0.9, 1.1)
 
-    def _noise(self, surface: int, s: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Two-octave value noise in [0, 1] at surface coordinates (metres)."""
-        out = np.zeros(s.shape, np.float32)
-        for octave, (cell, weight) in enumerate(((0.45, 0.65), (0.07, 0.35))):
-            lat = self.lattices[surface, octave]
-            gs, gt = s / cell, t / cell
-            i0, j0 = np.floor(gs), np.floor(gt)
-            fs, ft = (gs - i0).astype(np.float32), (gt - j0).astype(np.float32)
-            fs, ft = fs * fs * (3 - 2 * fs), ft * ft * (3 - 2 * ft)
-            i0, j0 = i0.astype(np.int64) % 64, j0.astype(np.int64) % 64
-            i1, j1 = (i0 + 1) % 64, (j0 + 1) % 64
-            v = (lat[i0, j0] * (1 - fs) + lat[i1, j0] * fs) * (1 - ft) + (lat[i0, j1] * (1 - fs) + lat[i1, j1] * fs) * ft
-            out += weight * v
-        return out
+        self.poster_array = np.array([[(*it[:4], *it[4]) for it in wall] for wall in self.posters])  # (4, 4, 7)
 
     def render(self, view: _View) -> np.ndarray:
         """The clean plate of a camera without noise, (H, W, 3) uint8 RGB."""
         cam = view.cam
-        L, Hr = _ROOM_HALF, _ROOM_HEIGHT
-        surf, hit = _room_hits(view.rays, cam.R, cam.center, L, Hr)
-        surf, p = surf.ravel(), hit.reshape(-1, 3)
-        n = len(surf)
-        rgb = np.zeros((n, 3), np.float32)
-        rgb[surf == 6] = (150, 170, 200)
-        m = surf == 0
-        if m.any():
-            x, y = p[m, 0], p[m, 1]
-            checker = ((np.floor(x / 0.5) + np.floor(y / 0.5)).astype(np.int64) & 1).astype(np.float32)
-            base = self.floor_rgb[0] * (1 - checker[:, None]) + self.floor_rgb[1] * checker[:, None]
-            rgb[m] = base * (0.8 + 0.4 * self._noise(0, x, y))[:, None]
-        for k in range(4):
-            m = surf == k + 1
-            if not m.any():
-                continue
-            s = p[m, 1] if k < 2 else p[m, 0]
-            z = p[m, 2]
-            col = np.broadcast_to(self.wall_rgb[k], (m.sum(), 3)).astype(np.float32).copy()
-            panel = (np.floor(s / 0.9).astype(np.int64) & 1) * 0.07
-            col *= (0.68 + 0.5 * self._noise(k + 1, s, z) - panel)[:, None]
-            col[z < 0.12] *= 0.55  # skirting board
-            for s0, s1, z0, z1, pc in self.posters[k]:
-                inside = (s >= s0) & (s <= s1) & (z >= z0) & (z <= z1)
-                stripes = 0.75 + 0.25 * np.sin((s[inside] - s0) * 23.0 + (z[inside] - z0) * 11.0)
-                col[inside] = pc * stripes[:, None]
-            rgb[m] = col
-        m = surf == 5
-        if m.any():
-            rgb[m] = np.array([215.0, 215.0, 210.0]) * (0.9 + 0.1 * self._noise(5, p[m, 0], p[m, 1]))[:, None]
-        # a soft falloff of the light with distance from the room centre
-        r = np.hypot(p[:, 0], p[:, 1])
-        rgb *= (1.05 - 0.25 * np.clip(r / (L * 1.4), 0, 1))[:, None]
-        return (np.clip(rgb, 0, 255) + 0.5).astype(np.uint8).reshape(view.h, view.w, 3)
+        surf, hit = _room_hits(view.rays, cam.R, cam.center, _ROOM_HALF, _ROOM_HEIGHT)
+        out = np.empty((view.h, view.w, 3), np.uint8)
+        _shade_room(surf, hit, self.lattices, self.wall_rgb, self.floor_rgb, self.poster_array, _ROOM_HALF, out)
+        return out
+
+
+@njit(cache=True)
+def _value_noise(lat, s, t):
+    """Two-octave value noise in [0, 1] at surface coordinates (metres); ``lat`` is (2, 64, 64)."""
+    out = 0.0
+    for octave in range(2):
+        cell = 0.45 if octave == 0 else 0.07
+        weight = 0.65 if octave == 0 else 0.35
+        gs, gt = s / cell, t / cell
+        fi, fj = math.floor(gs), math.floor(gt)
+        fs, ft = gs - fi, gt - fj
+        fs, ft = fs * fs * (3 - 2 * fs), ft * ft * (3 - 2 * ft)
+        i0, j0 = int(fi) % 64, int(fj) % 64
+        i1, j1 = (i0 + 1) % 64, (j0 + 1) % 64
+        v = (lat[octave, i0, j0] * (1 - fs) + lat[octave, i1, j0] * fs) * (1 - ft)
+        v += (lat[octave, i0, j1] * (1 - fs) + lat[octave, i1, j1] * fs) * ft
+        out += weight * v
+    return out
+
+
+@njit(cache=True)
+def _shade_room(surf, hit, lattices, wall_rgb, floor_rgb, posters, L, out):
+    """Colour each pixel by the room surface its ray leaves through (see :func:`_room_hits`)."""
+    h, w = surf.shape
+    col = np.empty(3)
+    for i in range(h):
+        for j in range(w):
+            k = surf[i, j]
+            x, y, z = hit[i, j, 0], hit[i, j, 1], hit[i, j, 2]
+            if k == 6:  # no surface (a camera outside the room looking away)
+                col[0], col[1], col[2] = 150.0, 170.0, 200.0
+            elif k == 0:  # floor: 0.5 m checkerboard
+                c = (int(math.floor(x / 0.5)) + int(math.floor(y / 0.5))) & 1
+                f = 0.8 + 0.4 * _value_noise(lattices[0], x, y)
+                for ch in range(3):
+                    col[ch] = floor_rgb[c, ch] * f
+            elif k == 5:  # ceiling
+                f = 0.9 + 0.1 * _value_noise(lattices[5], x, y)
+                col[0], col[1], col[2] = 215.0 * f, 215.0 * f, 210.0 * f
+            else:  # walls: textured panels, a skirting board and striped posters
+                s = y if k <= 2 else x
+                f = 0.68 + 0.5 * _value_noise(lattices[k], s, z) - 0.07 * (int(math.floor(s / 0.9)) & 1)
+                if z < 0.12:
+                    f *= 0.55
+                for ch in range(3):
+                    col[ch] = wall_rgb[k - 1, ch] * f
+                for q in range(posters.shape[1]):
+                    s0, s1, z0, z1 = posters[k - 1, q, 0], posters[k - 1, q, 1], posters[k - 1, q, 2], posters[k - 1, q, 3]
+                    if s0 <= s <= s1 and z0 <= z <= z1:
+                        stripes = 0.75 + 0.25 * math.sin((s - s0) * 23.0 + (z - z0) * 11.0)
+                        for ch in range(3):
+                            col[ch] = posters[k - 1, q, 4 + ch] * stripes
+            # a soft falloff of the light with distance from the room centre
+            fall = 1.05 - 0.25 * min(math.sqrt(x * x + y * y) / (L * 1.4), 1.0)
+            for ch in range(3):
+                v = col[ch] * fall + 0.5
+                out[i, j, ch] = 0 if v < 0 else (255 if v >= 255 else int(v))
 
 
 class _Renderer:
@@ -1149,7 +1166,8 @@ def write_capture(
     out_dir : path
         Output folder (created; existing files are overwritten).
     motion : str
-        One of :data:`MOTIONS`. A ``walk`` is centred on ``root`` (it passes ``root`` half-way).
+        One of :data:`MOTIONS`. A ``walk`` is centred on ``root`` (it passes ``root`` half-way); the default
+        ring keeps about 1.5 s of it (45 frames at 30 fps) in view.
     frames : int
         Number of frames, numbered from 0.
     cameras : int or sequence of Camera
@@ -1208,32 +1226,32 @@ def write_capture(
             (out / "images" / c.name).mkdir(parents=True, exist_ok=True)
     (out / "gt").mkdir(parents=True, exist_ok=True)
     renderer = _Renderer(cams, seed)
-    if rgb:
-        (out / "background").mkdir(parents=True, exist_ok=True)
-        for i, c in enumerate(cams):
-            plate, _ = renderer.rgb(i, None, noise, -1)
-            cv2.imwrite(str(out / "background" / f"{c.name}.png"), cv2.cvtColor(plate, cv2.COLOR_RGB2BGR))
-
-    gt = []
     jpeg = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
-    for f in range(frames):
-        pose = motion_pose(motion, f, fps, height=height, root=start, yaw=yaw)
-        kp, prims = _build(pose)
-        gt.append({"frame": f, "keypoints3d": np.round(kp, 6).tolist()})
-        body = _Body(prims)
-        for i, c in enumerate(cams):
-            if rgb:
-                img, mask = renderer.rgb(i, prims, noise, f, body)
-            else:
-                img, mask = None, renderer.views[i].mask(body)
-            if check_view and (mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any()):
-                raise ValueError(
-                    f"frame {f}: the person leaves the view of camera {c.name}; use fewer frames, a larger "
-                    "radius or a shorter focal length (or check_view=False)"
-                )
-            cv2.imwrite(str(out / "mask" / c.name / f"{f:06d}.png"), mask.astype(np.uint8) * 255)
-            if img is not None:
-                cv2.imwrite(str(out / "images" / c.name / f"{f:06d}.jpg"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR), jpeg)
+    gt = []
+    with _ImageWriter() as writer:  # encodes and writes on one thread while the next views render
+        if rgb:
+            (out / "background").mkdir(parents=True, exist_ok=True)
+            for i, c in enumerate(cams):
+                plate, _ = renderer.rgb(i, None, noise, -1)
+                writer.put(out / "background" / f"{c.name}.png", cv2.cvtColor(plate, cv2.COLOR_RGB2BGR))
+        for f in range(frames):
+            pose = motion_pose(motion, f, fps, height=height, root=start, yaw=yaw)
+            kp, prims = _build(pose)
+            gt.append({"frame": f, "keypoints3d": np.round(kp, 6).tolist()})
+            body = _Body(prims)
+            for i, c in enumerate(cams):
+                if rgb:
+                    img, mask = renderer.rgb(i, prims, noise, f, body)
+                else:
+                    img, mask = None, renderer.views[i].mask(body)
+                if check_view and (mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any()):
+                    raise ValueError(
+                        f"frame {f}: the person leaves the view of camera {c.name}; use fewer frames, a larger "
+                        "radius or a shorter focal length (or check_view=False)"
+                    )
+                writer.put(out / "mask" / c.name / f"{f:06d}.png", mask.astype(np.uint8) * 255)
+                if img is not None:
+                    writer.put(out / "images" / c.name / f"{f:06d}.jpg", cv2.cvtColor(img, cv2.COLOR_RGB2BGR), jpeg)
 
     doc = {"keypoints": list(KEYPOINT_NAMES), "units": "m", "up": "+z", "fps": fps, "frames": gt}
     (out / "gt" / "keypoints3d.json").write_text(json.dumps(doc, separators=(",", ":")))
@@ -1250,8 +1268,37 @@ def write_capture(
         "rgb": rgb,
         "noise": noise,
         "distortion": None if distortion is None else np.ravel(distortion).tolist(),
-        "root": start.tolist() if motion != "walk" else np.asarray(root, float)[:2].tolist(),
+        "root": np.asarray(root, float)[:2].tolist(),
         "yaw": yaw,
     }
     (out / "gt" / "meta.json").write_text(json.dumps(meta, indent=2))
     return out
+
+
+class _ImageWriter:
+    """``cv2.imwrite`` on one background thread (OpenCV releases the GIL), with a bounded backlog."""
+
+    def __init__(self, backlog: int = 32):
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hullpose-imwrite")
+        self._pending: deque = deque()
+        self._backlog = backlog
+
+    def put(self, path: Path, img: np.ndarray, params: list[int] | None = None) -> None:
+        self._pending.append(self._pool.submit(self._write, str(path), img, params or []))
+        while len(self._pending) > self._backlog:
+            self._pending.popleft().result()
+
+    @staticmethod
+    def _write(path: str, img: np.ndarray, params: list[int]) -> None:
+        if not cv2.imwrite(path, img, params):
+            raise OSError(f"{path}: could not write the image")
+
+    def __enter__(self) -> "_ImageWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            while self._pending:
+                self._pending.popleft().result()  # re-raises a failed write
+        finally:
+            self._pool.shutdown(wait=True, cancel_futures=True)
