@@ -18,7 +18,13 @@ import numpy as np
 from hullpose.capture import Capture, open_capture
 from hullpose.carving import visual_hull
 from hullpose.errors import CaptureError, HullposeError
-from hullpose.silhouettes import AdaptiveBackground, SubtractionParams, binarize_mask, subtract_background
+from hullpose.silhouettes import (
+    AdaptiveBackground,
+    SubtractionParams,
+    binarize_mask,
+    fill_small_holes,
+    subtract_background,
+)
 from hullpose.volume import DEFAULT_GRID_HEIGHT, Volume
 
 SILHOUETTE_SOURCES = ("auto", "mask", "subtract", "adaptive")
@@ -36,6 +42,9 @@ class PipelineOptions:
     min_views: int | None = None
     #: Test voxel footprints instead of centres when carving.
     conservative: bool = False
+    #: Given masks: enclosed holes smaller than this share of the silhouette's area are filled (mask
+    #: noise; each such hole would carve a tunnel through the hull).
+    mask_hole_fraction: float = 0.001
     #: Thinning algorithm (see :func:`hullpose.thinning.thin`).
     thinning: str = "2-subiteration"
     subtraction: SubtractionParams = field(default_factory=SubtractionParams)
@@ -107,7 +116,8 @@ class Reconstructor:
         cap = self.capture
         n = len(cap.cameras)
         if self.source == "mask":
-            return [binarize_mask(cap.read_mask(i, frame)) for i in range(n)]
+            frac = self.options.mask_hole_fraction
+            return [fill_small_holes(binarize_mask(cap.read_mask(i, frame)), frac) for i in range(n)]
         if self.source == "subtract":
             if self._plates is None:
                 self._plates = [cap.read_background(i) for i in range(n)]

@@ -74,12 +74,46 @@ def clean_silhouette(fg: np.ndarray, params: SubtractionParams = SubtractionPara
     keep[1:] = areas >= params.min_component_fraction * areas.max()
     out = keep[labels]
     # fill small enclosed holes (noise inside the body), keep large ones (e.g. between arm and torso)
+    return fill_small_holes(out, params.max_hole_fraction)
+
+
+def fill_small_holes(mask: np.ndarray, max_fraction: float) -> np.ndarray:
+    """Fill the background regions enclosed by the silhouette that are smaller than ``max_fraction``
+    of its area (4-connected background; regions touching the image border are never holes).
+
+    A one-pixel hole in one camera's mask carves a tunnel through the whole visual hull along that
+    camera's ray, which the thinning must then keep as a loop; real gaps (between an arm and the
+    torso) are far larger than mask noise.
+    """
+    out = np.asarray(mask, bool)
     nh, hl, hstats, _ = cv2.connectedComponentsWithStats((~out).astype(np.uint8), connectivity=4)
     x, y, w, h = (hstats[:, k] for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
     touches_border = (x == 0) | (y == 0) | (x + w == out.shape[1]) | (y + h == out.shape[0])
-    small_hole = ~touches_border & (hstats[:, cv2.CC_STAT_AREA] <= params.max_hole_fraction * out.sum())
+    small_hole = ~touches_border & (hstats[:, cv2.CC_STAT_AREA] <= max_fraction * out.sum())
     if small_hole.any():
-        out |= small_hole[hl]
+        out = out | small_hole[hl]
+    return out
+
+
+def close_gaps(mask: np.ndarray, radius: int) -> np.ndarray:
+    """Morphological closing with a disk of ``radius`` pixels, computed on the silhouette's bounding box only.
+
+    Closes cracks narrower than about ``2 * radius`` pixels (e.g. a sliver of background between two
+    overlapping limbs): carved through the hull, each such crack becomes a thin cut that the
+    topology-preserving thinning must keep as a loop.
+    """
+    m = np.asarray(mask, bool)
+    if radius <= 0:
+        return m.copy()
+    x, y, w, h = cv2.boundingRect(m.view(np.uint8))
+    out = m.copy()
+    if w == 0:
+        return out
+    pad = radius + 1
+    crop = np.zeros((h + 2 * pad, w + 2 * pad), np.uint8)
+    crop[pad:-pad, pad:-pad] = m[y : y + h, x : x + w]
+    closed = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(radius))[pad:-pad, pad:-pad]
+    out[y : y + h, x : x + w] |= closed > 0
     return out
 
 
