@@ -1,0 +1,598 @@
+"""The ``hullpose`` command line: a thin layer over :mod:`hullpose.pipeline` and friends.
+
+Every default shown by ``--help`` is read from the library (``PipelineOptions``, ``open_capture``,
+``write_capture``, ``DEFAULT_GRID_HEIGHT``, ``thinning.METHODS``), so there is one place to change it.
+:func:`main` takes ``argv`` and returns the exit code (it never calls ``sys.exit`` itself).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import inspect
+import json
+import os
+import statistics
+import sys
+import traceback
+from collections import Counter
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table, box
+
+import hullpose
+from hullpose.capture import Capture, open_capture
+from hullpose.errors import HullposeError, ReconstructionError
+from hullpose.pipeline import SILHOUETTE_SOURCES, FrameResult, PipelineOptions, Reconstructor, parse_frames, run_capture
+from hullpose.synthetic import MOTIONS, write_capture
+from hullpose.thinning import METHODS as THINNING_METHODS
+from hullpose.volume import DEFAULT_GRID_HEIGHT
+
+EXIT_OK = 0
+EXIT_FRAMES_FAILED = 1
+EXIT_USAGE = 2
+EXIT_STAGE_MISSING = 3
+EXIT_INTERRUPTED = 130
+
+#: The per-frame stages in pipeline order and the module each lives in (tracking runs over frames).
+STAGES: tuple[tuple[str, str], ...] = (
+    ("silhouettes", "hullpose.silhouettes"),
+    ("hull", "hullpose.carving"),
+    ("thinning", "hullpose.thinning"),
+    ("registration", "hullpose.registration"),
+    ("tracking", "hullpose.tracking"),
+)
+
+#: The capture ``hullpose demo`` writes (the CLI's own choice: quick, yet a real 8-camera studio).
+DEMO_CAPTURE = {"motion": "walk", "frames": 20, "cameras": 8, "size": (640, 480), "rgb": True, "seed": 0}
+
+EPILOG = f"""\
+exit codes:
+  {EXIT_OK}    success (every frame reconstructed, possibly with some keypoints missing)
+  {EXIT_FRAMES_FAILED}    some frames failed (see log.jsonl for the reason of each), or the frame asked
+       of 'hull' / 'skeleton' cannot be reconstructed (e.g. an empty hull)
+  {EXIT_USAGE}    bad usage or bad input: wrong option, unreadable capture or calibration
+  {EXIT_STAGE_MISSING}    a pipeline stage is not implemented yet, so no frame could be finished
+  {EXIT_INTERRUPTED}  interrupted (Ctrl-C)
+
+Errors are printed on one line as 'hullpose: error: <message>'; --debug shows the traceback.
+"""
+
+
+# --- defaults read from the library ---------------------------------------------------------------------------
+def _dataclass_defaults(cls) -> dict:
+    return {f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING}
+
+
+def _signature_defaults(func: Callable) -> dict:
+    return {k: p.default for k, p in inspect.signature(func).parameters.items() if p.default is not inspect.Parameter.empty}
+
+
+PIPELINE_DEFAULTS = _dataclass_defaults(PipelineOptions)
+OPEN_DEFAULTS = _signature_defaults(open_capture)
+SYNTH_DEFAULTS = _signature_defaults(write_capture)
+UP_AXES = tuple(sign + axis for axis in "zyx" for sign in "+-")  # the names hullpose.cameras.up_vector accepts
+
+
+# --- small helpers ------------------------------------------------------------------------------------------
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 640x480, got {text!r}") from None
+    if w < 16 or h < 16:
+        raise argparse.ArgumentTypeError(f"image size must be at least 16x16 pixels, got {text!r}")
+    return w, h
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return v
+
+
+def _fmt_size(size) -> str:
+    return "?" if size is None else f"{size[0]}x{size[1]}"
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _stage_module_exists(module: str) -> bool:
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def missing_stages() -> list[tuple[str, str]]:
+    """The pipeline stages whose module is not there yet, as (stage, module)."""
+    return [(s, m) for s, m in STAGES if not _stage_module_exists(m)]
+
+
+def _missing_stage(res: FrameResult) -> str | None:
+    """The stage a failed frame stopped at because it is not implemented, else None.
+
+    The pipeline reports an unimplemented stage as ``stage '<name>' is not implemented yet (<module>)``.
+    """
+    if res.status == "failed" and "not implemented" in res.reason:
+        return res.stage or "?"
+    return None
+
+
+def exit_code(results: Sequence[FrameResult]) -> int:
+    """0 if no frame failed; 3 if none succeeded and a stage is missing; else 1."""
+    failed = [r for r in results if r.status == "failed"]
+    if not failed:
+        return EXIT_OK
+    if len(failed) == len(results) and any(_missing_stage(r) for r in failed):
+        return EXIT_STAGE_MISSING
+    return EXIT_FRAMES_FAILED
+
+
+def known_fps(cap: Capture) -> tuple[float | None, str]:
+    """The capture's frame rate and where it came from: its videos, else ``gt/meta.json``."""
+    if cap.fps:
+        return float(cap.fps), "video"
+    meta = Path(cap.root) / "gt" / "meta.json"
+    if meta.is_file():
+        try:
+            fps = json.loads(meta.read_text()).get("fps")
+        except (OSError, ValueError, AttributeError):
+            fps = None
+        if isinstance(fps, (int, float)) and fps > 0:
+            return float(fps), "gt/meta.json"
+    return None, ""
+
+
+# --- the parser ---------------------------------------------------------------------------------------------
+class _Formatter(argparse.HelpFormatter):
+    """Wraps one-paragraph descriptions to the terminal; keeps multi-line text (the epilog) as written."""
+
+    def __init__(self, prog: str) -> None:
+        super().__init__(prog, max_help_position=32, width=min(100, max(60, _terminal_width())))
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if "\n" in text:
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
+
+
+def _terminal_width() -> int:
+    import shutil
+
+    return shutil.get_terminal_size((100, 24)).columns
+
+
+def _add_capture_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("capture")
+    g.add_argument("capture", type=Path, metavar="CAPTURE", help="capture folder (calibration + mask/, images/ or videos/)")
+    g.add_argument("--up", choices=UP_AXES, default=OPEN_DEFAULTS["up"], help="world up axis (default: %(default)s)")
+    g.add_argument("--units", default=OPEN_DEFAULTS["units"], help="world units of the calibration, written to the results (default: %(default)s)")
+
+
+def _add_hull_options(p: argparse.ArgumentParser, *, thinning: bool = False) -> None:
+    g = p.add_argument_group("visual hull")
+    g.add_argument(
+        "--grid-height", type=int, default=DEFAULT_GRID_HEIGHT, metavar="N",
+        help="voxels along the longest side of the person's bounding box; cost grows ~N^3 (default: %(default)s voxels)",
+    )  # fmt: skip
+    g.add_argument(
+        "--silhouettes", choices=SILHOUETTE_SOURCES, default=PIPELINE_DEFAULTS["silhouettes"],
+        help="where silhouettes come from: given masks, clean-plate subtraction, an adaptive video model, "
+        "or auto = masks if present, else subtraction, else adaptive (default: %(default)s)",
+    )  # fmt: skip
+    mv = PIPELINE_DEFAULTS["min_views"]
+    g.add_argument(
+        "--min-views", type=_positive_int, default=mv, metavar="K",
+        help="keep a voxel inside at least K silhouettes, to survive a bad mask "
+        f"(default: {'every camera' if mv is None else mv})",
+    )  # fmt: skip
+    g.add_argument(
+        "--conservative", action="store_true", default=PIPELINE_DEFAULTS["conservative"],
+        help="test each voxel's projected footprint instead of its centre: a fatter hull, slower (default: off)",
+    )  # fmt: skip
+    if thinning:
+        g.add_argument(
+            "--thinning", choices=tuple(THINNING_METHODS), default=PIPELINE_DEFAULTS["thinning"],
+            help="3D thinning algorithm (default: %(default)s)",
+        )  # fmt: skip
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks on errors")
+
+    parser = argparse.ArgumentParser(
+        prog="hullpose",
+        description="Markerless 3D human motion capture from calibrated multi-camera silhouettes: "
+        "silhouettes -> visual hull -> 3D thinning -> skeleton graph -> 18 keypoints.",
+        epilog=EPILOG + "\nRun 'hullpose COMMAND --help' for the options of a command.",
+        formatter_class=_Formatter,
+    )
+    parser.add_argument("--version", action="version", version=f"hullpose {hullpose.__version__}")
+    parser.add_argument("--debug", action="store_true", default=False, help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    def add(name: str, help_: str, description: str) -> argparse.ArgumentParser:
+        return sub.add_parser(
+            name, help=help_, description=description, epilog=EPILOG, formatter_class=_Formatter, parents=[common]
+        )
+
+    d = add(
+        "demo", "write a synthetic capture and reconstruct it (a quick end-to-end check)",
+        f"Write a synthetic capture ({DEMO_CAPTURE['cameras']} cameras, {DEMO_CAPTURE['frames']} frames of a "
+        f"{DEMO_CAPTURE['motion']}, {_fmt_size(DEMO_CAPTURE['size'])} px) into OUT/capture, run the whole pipeline "
+        "into OUT/result and print a summary (frames ok/partial/failed, per-stage times, MPJPE against the ground truth).",
+    )  # fmt: skip
+    d.add_argument("out", nargs="?", type=Path, default=Path("hullpose-demo"), metavar="OUT", help="output folder (default: %(default)s)")
+    d.add_argument("--grid-height", type=int, default=DEFAULT_GRID_HEIGHT, metavar="N", help="voxels along the longest side of the bounding box (default: %(default)s voxels)")
+
+    r = add(
+        "run", "reconstruct the 18 keypoints of every frame of a capture",
+        "Reconstruct a capture frame by frame; writes OUT/keypoints3d.json (18 keypoints per frame) and "
+        "OUT/log.jsonl (one record per frame: status, stage reached, reason, per-stage times).",
+    )  # fmt: skip
+    _add_capture_options(r)
+    r.add_argument("-o", "--out", type=Path, required=True, metavar="OUT", help="output folder (created)")
+    r.add_argument("--frames", metavar="START:STOP[:STEP]", default=None, help="frame indices to reconstruct, Python slice semantics, or one index N (default: all)")
+    r.add_argument("--fps", type=_positive_float, default=None, help="frame rate, frames per second, for tracking and the result header (default: from the videos or gt/meta.json)")
+    r.add_argument("--no-track", action="store_true", help="write per-frame keypoints without temporal tracking (default: track)")
+    _add_hull_options(r, thinning=True)
+
+    i = add("info", "describe a capture: calibration, cameras, sources, frames", "Print what a capture folder holds and any frames missing from some cameras.")
+    _add_capture_options(i)
+
+    s = add(
+        "synth", "write a synthetic capture with ground truth",
+        "Write a synthetic capture of an articulated body seen by ring cameras: EasyMocap calibration, exact masks, "
+        "optional RGB frames with clean plates, gt/keypoints3d.json.",
+    )  # fmt: skip
+    s.add_argument("out", type=Path, metavar="OUT", help="output folder (created; files in it are overwritten)")
+    s.add_argument("--motion", choices=MOTIONS, default=SYNTH_DEFAULTS["motion"], help="built-in motion (default: %(default)s)")
+    s.add_argument("--frames", type=_positive_int, default=SYNTH_DEFAULTS["frames"], metavar="N", help="number of frames (default: %(default)s)")
+    s.add_argument("--cameras", type=_positive_int, default=SYNTH_DEFAULTS["cameras"], metavar="N", help="number of cameras on the ring (default: %(default)s)")
+    s.add_argument("--size", type=_size, default=SYNTH_DEFAULTS["size"], metavar="WxH", help=f"image size, pixels (default: {_fmt_size(SYNTH_DEFAULTS['size'])})")
+    s.add_argument("--rgb", action=argparse.BooleanOptionalAction, default=SYNTH_DEFAULTS["rgb"], help="also write RGB frames and clean plates (default: %(default)s)")
+    s.add_argument("--seed", type=int, default=SYNTH_DEFAULTS["seed"], help="seed of textures and noise (default: %(default)s)")
+    s.add_argument("--fps", type=_positive_float, default=SYNTH_DEFAULTS["fps"], help="frame rate, frames per second (default: %(default)s)")
+    s.add_argument("--distortion", type=float, default=SYNTH_DEFAULTS["distortion"], metavar="K1", help="radial lens distortion k1 (default: none)")
+
+    h = add(
+        "hull", "write the visual hull of one frame as a mesh or a voxel volume",
+        "Carve the visual hull of one frame; .ply/.obj get its marching-cubes surface (world units), "
+        ".npz the voxel volume (hullpose.volume.Volume.load reads it).",
+    )  # fmt: skip
+    _add_capture_options(h)
+    h.add_argument("--frame", type=int, required=True, metavar="N", help="frame index")
+    h.add_argument("-o", "--out", type=Path, required=True, metavar="FILE", help="output file: .ply, .obj or .npz")
+    _add_hull_options(h)
+
+    k = add(
+        "skeleton", "write the thinned hull (curve skeleton) of one frame",
+        "Carve and thin one frame; .ply gets the skeleton voxel centres as a point cloud (world units), .npz the voxel volume.",
+    )  # fmt: skip
+    _add_capture_options(k)
+    k.add_argument("--frame", type=int, required=True, metavar="N", help="frame index")
+    k.add_argument("-o", "--out", type=Path, required=True, metavar="FILE", help="output file: .ply or .npz")
+    _add_hull_options(k, thinning=True)
+    return parser
+
+
+# --- shared pieces of the commands ------------------------------------------------------------------------------
+def _open(args) -> Capture:
+    return open_capture(args.capture, up=args.up, units=args.units)
+
+
+def _options(args, cap: Capture) -> PipelineOptions:
+    n = len(cap.cameras)
+    if args.min_views is not None and not 1 <= args.min_views <= n:
+        raise HullposeError(f"--min-views must be between 1 and the number of cameras ({n}), got {args.min_views}")
+    kw = dict(grid_height=args.grid_height, silhouettes=args.silhouettes, min_views=args.min_views, conservative=args.conservative)
+    if hasattr(args, "thinning"):
+        kw["thinning"] = args.thinning
+    try:
+        return PipelineOptions(**kw)
+    except ValueError as exc:
+        raise HullposeError(str(exc)) from None
+
+
+def _check_frame(cap: Capture, frame: int) -> None:
+    if frame not in cap.frames:
+        fr = cap.frames
+        raise HullposeError(f"--frame {frame} is not in the capture (frames {fr[0]}..{fr[-1]}, {len(fr)} in all)")
+
+
+def _progress(console: Console) -> Progress:
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[last]}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        disable=not console.is_terminal,
+    )
+
+
+def _reconstruct(cap: Capture, out: Path, frames: list[int], options: PipelineOptions, track: bool, console: Console) -> list[FrameResult]:
+    with _progress(console) as progress:
+        task = progress.add_task("frames", total=len(frames), last="")
+
+        def on_frame(res: FrameResult) -> None:
+            progress.update(task, advance=1, last=f"frame {res.frame}: {res.status}")
+
+        return run_capture(cap, out, frames=frames, options=options, track=track, on_frame=on_frame)
+
+
+def summarize(results: Sequence[FrameResult], console: Console) -> None:
+    """Frame counts, median time per stage, and the reasons frames failed."""
+    counts = Counter(r.status for r in results)
+    console.print(
+        f"frames: {len(results)} | ok {counts.get('ok', 0)} | partial {counts.get('partial', 0)} | failed {counts.get('failed', 0)}"
+    )
+    stages = [s for s, _ in STAGES] + ["total"]
+    seen = [s for s in stages if any(s in r.timings for r in results)]
+    if seen:
+        table = Table("stage", "median ms", "frames", box=box.SIMPLE, show_edge=False, pad_edge=False)
+        for s in seen:
+            ms = [r.timings[s] * 1000 for r in results if s in r.timings]
+            table.add_row(s, f"{statistics.median(ms):.1f}", str(len(ms)))
+        console.print(table)
+    reasons = Counter((r.stage, r.reason) for r in results if r.status == "failed")
+    for (stage, reason), n in reasons.most_common(5):
+        console.print(f"  {n} frame(s) failed at {stage or '?'}: {reason}", markup=False, highlight=False)
+    if len(reasons) > 5:
+        console.print(f"  ... and {len(reasons) - 5} other reasons (see log.jsonl)")
+
+
+def _missing_stage_message(results: Sequence[FrameResult]) -> str:
+    stages = Counter(s for r in results if (s := _missing_stage(r)))
+    stage = stages.most_common(1)[0][0]
+    reason = next(r.reason for r in results if _missing_stage(r) == stage)
+    return f"no frame could be finished: {reason}; the stages before it ran, keypoints3d.json holds no keypoints"
+
+
+def mpjpe(pred_path: Path, gt_path: Path) -> tuple[float, float, int] | None:
+    """MPJPE and PCK@50 mm of a result against ground truth (definitions of KEYPOINTS.md), and how many keypoints.
+
+    Only keypoints found (confidence > 0) in frames present in both files count; None if there are none.
+    Distances in the files' units (the ground truth is in metres).
+    """
+    from hullpose.keypoints import read_keypoints
+
+    pf, pk, _ = read_keypoints(pred_path)
+    gf, gk, _ = read_keypoints(gt_path)
+    gt_index = {f: i for i, f in enumerate(gf)}
+    rows = [(i, gt_index[f]) for i, f in enumerate(pf) if f in gt_index]
+    if not rows:
+        return None
+    p = pk[[i for i, _ in rows]]
+    g = gk[[j for _, j in rows]]
+    found = (p[..., 3] > 0) & (g[..., 3] > 0)
+    if not found.any():
+        return None
+    d = np.linalg.norm(p[..., :3] - g[..., :3], axis=-1)[found]
+    return float(d.mean()), float((d <= 0.050).mean()), int(found.sum())
+
+
+def _stage_line(console: Console) -> list[tuple[str, str]]:
+    missing = missing_stages()
+    names = {s for s, _ in missing}
+    parts = [f"{s} [red]missing[/red]" if s in names else f"{s} [green]ok[/green]" for s, _ in STAGES]
+    console.print("stages: " + ", ".join(parts))
+    for s, m in missing:
+        console.print(f"  stage '{s}' is not implemented yet (no module {m})", markup=False, highlight=False)
+    return missing
+
+
+# --- commands -----------------------------------------------------------------------------------------------
+def cmd_demo(args, console: Console) -> int:
+    out: Path = args.out
+    cap_dir, res_dir = out / "capture", out / "result"
+    spec = DEMO_CAPTURE
+    console.print(
+        f"writing a synthetic capture: {spec['cameras']} cameras, {spec['frames']} frames of a {spec['motion']}, "
+        f"{_fmt_size(spec['size'])} px -> {cap_dir}",
+        highlight=False,
+    )
+    with console.status("rendering"):
+        write_capture(cap_dir, **spec)
+    cap = open_capture(cap_dir)
+    cap.fps, _ = known_fps(cap)
+    try:
+        options = PipelineOptions(grid_height=args.grid_height)
+    except ValueError as exc:
+        raise HullposeError(str(exc)) from None
+    console.print(f"reconstructing {len(cap.frames)} frames (grid height {options.grid_height}) -> {res_dir}", highlight=False)
+    results = _reconstruct(cap, res_dir, cap.frames, options, True, console)
+    console.print()
+    summarize(results, console)
+    missing = _stage_line(console)
+    gt = cap_dir / "gt" / "keypoints3d.json"
+    if not gt.is_file():
+        console.print("MPJPE: no ground truth")
+    elif any(r.keypoints is not None for r in results):
+        m = mpjpe(res_dir / "keypoints3d.json", gt)
+        if m is None:
+            console.print("MPJPE: no keypoint found in any frame")
+        else:
+            console.print(f"MPJPE: {m[0] * 1000:.1f} mm, PCK@50mm {m[1] * 100:.1f} % over {m[2]} keypoints")
+    else:
+        console.print("MPJPE: not available, no keypoints were made" + (" (a stage is missing)" if missing else ""))
+    console.print(f"results: {res_dir / 'keypoints3d.json'}, {res_dir / 'log.jsonl'}", highlight=False)
+    return exit_code(results)
+
+
+def cmd_run(args, console: Console, err: Console) -> int:
+    cap = _open(args)
+    options = _options(args, cap)
+    frames = parse_frames(args.frames, cap.frames)
+    cap.fps = args.fps or known_fps(cap)[0]
+    if not args.no_track and not _stage_module_exists("hullpose.tracking"):
+        console.print("note: tracking is not implemented yet; per-frame keypoints are written as they are", highlight=False)
+    results = _reconstruct(cap, args.out, frames, options, not args.no_track, console)
+    summarize(results, console)
+    code = exit_code(results)
+    if code == EXIT_STAGE_MISSING:
+        _error(err, _missing_stage_message(results))
+    console.print(f"wrote {args.out / 'keypoints3d.json'} and {args.out / 'log.jsonl'}", highlight=False)
+    return code
+
+
+def cmd_info(args, console: Console) -> int:
+    cap = _open(args)
+    frames = cap.frames
+    fps, fps_src = known_fps(cap)
+    gt = Path(cap.root) / "gt" / "keypoints3d.json"
+    console.print(f"capture      {cap.root}", highlight=False)
+    console.print(f"calibration  {cap.calibration_format}, {len(cap.cameras)} cameras, units {cap.cameras.units}, up {cap.cameras.up}", highlight=False)
+    console.print(f"frames       {len(frames)} common to all cameras ({frames[0]}..{frames[-1]})", highlight=False)
+    console.print(f"fps          {f'{fps:g} ({fps_src})' if fps else 'unknown'}", highlight=False)
+    pictures = "images" if all(s.images for s in cap.sources) else "videos" if all(s.video for s in cap.sources) else "images/videos"
+    have = [name for name, ok in (("masks", cap.has_masks), (pictures, cap.has_images), ("clean plates", cap.has_backgrounds)) if ok]
+    console.print(f"sources      {', '.join(have) if have else 'incomplete (no source every camera has)'}", highlight=False)
+    console.print(f"ground truth {'gt/keypoints3d.json' if gt.is_file() else 'none'}", highlight=False)
+    table = Table("camera", "image", "frames", "masks", "images", "video", "plate", "distortion", box=box.SIMPLE, pad_edge=False)
+    for cam, src in zip(cap.cameras, cap.sources):
+        video = f"{src.video.name} ({src.video_frames} fr)" if src.video is not None else "-"
+        plate = src.background.name if src.background is not None else "-"
+        dist = f"k1 {cam.dist[0]:+.3g}" if cam.has_distortion else "none"
+        table.add_row(cam.name, _fmt_size(cam.size), str(len(src.frames)), str(len(src.masks) or "-"), str(len(src.images) or "-"), video, plate, dist)
+    console.print(table)
+    report = cap.frame_report()
+    if report:
+        console.print("frame problems (only frames common to all cameras are used):")
+        for line in report:
+            console.print(f"  {line}", markup=False, highlight=False)
+    else:
+        console.print("frame problems: none")
+    cap.close()
+    return EXIT_OK
+
+
+def cmd_synth(args, console: Console) -> int:
+    try:
+        with console.status("rendering"):
+            write_capture(
+                args.out, motion=args.motion, frames=args.frames, cameras=args.cameras, size=args.size,
+                rgb=args.rgb, seed=args.seed, fps=args.fps, distortion=args.distortion,
+            )  # fmt: skip
+    except ValueError as exc:  # the generator's complaints about its arguments (e.g. the person leaves a view)
+        raise HullposeError(str(exc)) from None
+    console.print(
+        f"wrote {args.out}: {args.cameras} cameras, {args.frames} frames of {args.motion}, {_fmt_size(args.size)} px"
+        + (", RGB + clean plates" if args.rgb else ", masks only"),
+        highlight=False,
+    )
+    return EXIT_OK
+
+
+def _frame_volumes(args, *, skeleton: bool):
+    cap = _open(args)
+    options = _options(args, cap)
+    _check_frame(cap, args.frame)
+    rec = Reconstructor(cap, options)
+    hull = rec.hull(rec.silhouettes(args.frame))
+    return cap, hull, (rec.skeleton(hull) if skeleton else None)
+
+
+def _check_suffix(path: Path, allowed: tuple[str, ...]) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in allowed:
+        raise HullposeError(f"{path}: output must end in {', '.join(allowed)}")
+    return suffix
+
+
+def cmd_hull(args, console: Console) -> int:
+    from hullpose.exports import write_obj, write_ply_mesh
+
+    suffix = _check_suffix(args.out, (".ply", ".obj", ".npz"))
+    _, hull, _ = _frame_volumes(args, skeleton=False)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    if suffix == ".npz":
+        hull.save(args.out)
+        what = f"voxel volume {hull.shape[0]}x{hull.shape[1]}x{hull.shape[2]}"
+    else:
+        verts, faces = hull.surface_mesh()
+        (write_ply_mesh if suffix == ".ply" else write_obj)(args.out, verts, faces)
+        what = f"mesh of {len(verts)} vertices, {len(faces)} faces"
+    console.print(f"wrote {args.out}: {what}; {hull.count} voxels of {hull.voxel_size * 1000:.1f} mm", highlight=False)
+    return EXIT_OK
+
+
+def cmd_skeleton(args, console: Console) -> int:
+    from hullpose.exports import write_ply_points
+
+    suffix = _check_suffix(args.out, (".ply", ".npz"))
+    _, hull, skel = _frame_volumes(args, skeleton=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    if suffix == ".npz":
+        skel.save(args.out)
+    else:
+        write_ply_points(args.out, skel.points())
+    console.print(f"wrote {args.out}: {skel.count} skeleton voxels (of {hull.count} hull voxels, {hull.voxel_size * 1000:.1f} mm)", highlight=False)
+    return EXIT_OK
+
+
+# --- entry point ------------------------------------------------------------------------------------------------
+def _error(err: Console, message: str) -> None:
+    err.print(f"hullpose: error: {_one_line(message)}", markup=False, highlight=False, soft_wrap=True)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line on ``argv`` (default: ``sys.argv[1:]``) and return the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error argparse has already printed
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    console = Console(highlight=False)
+    if not console.is_terminal and "COLUMNS" not in os.environ:
+        console.width = 120  # rich would wrap tables at 80 columns when writing to a file or a pipe
+    err = Console(stderr=True, highlight=False)
+    commands = {
+        "demo": lambda: cmd_demo(args, console),
+        "run": lambda: cmd_run(args, console, err),
+        "info": lambda: cmd_info(args, console),
+        "synth": lambda: cmd_synth(args, console),
+        "hull": lambda: cmd_hull(args, console),
+        "skeleton": lambda: cmd_skeleton(args, console),
+    }
+    try:
+        return commands[args.command]()
+    except KeyboardInterrupt:
+        _error(err, "interrupted")
+        return EXIT_INTERRUPTED
+    except (HullposeError, OSError) as exc:
+        if args.debug:
+            traceback.print_exc()
+        message = str(exc) if not isinstance(exc, OSError) or not exc.filename else f"{exc.filename}: {exc.strerror}"
+        _error(err, message)
+        return EXIT_FRAMES_FAILED if isinstance(exc, ReconstructionError) else EXIT_USAGE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

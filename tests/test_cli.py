@@ -1,0 +1,300 @@
+"""The ``hullpose`` command line and the PLY/OBJ writers, on a tiny synthetic capture (4 cameras, 160x120, 3 frames)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hullpose import cli
+from hullpose.cli import EXIT_FRAMES_FAILED, EXIT_OK, EXIT_STAGE_MISSING, EXIT_USAGE, exit_code, main
+from hullpose.exports import write_obj, write_ply_mesh, write_ply_points
+from hullpose.keypoints import KEYPOINT_NAMES
+from hullpose.pipeline import FrameResult
+
+GRID = ["--grid-height", "64"]
+SUBCOMMANDS = ("demo", "run", "info", "synth", "hull", "skeleton")
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory) -> Path:
+    """A tiny capture written through the CLI itself (``hullpose synth``)."""
+    root = tmp_path_factory.mktemp("cli") / "tiny"
+    rc = main(["synth", str(root), "--cameras", "4", "--size", "160x120", "--frames", "3", "--seed", "1"])
+    assert rc == EXIT_OK
+    return root
+
+
+def error_lines(err: str) -> list[str]:
+    return [line for line in err.splitlines() if line.strip()]
+
+
+def read_ply(path: Path) -> dict[str, np.ndarray]:
+    """A small independent PLY reader (ascii and binary_little_endian; float vertices, uchar/int face lists)."""
+    data = path.read_bytes()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    header = data[:end].decode("ascii").splitlines()
+    assert header[0] == "ply"
+    fmt = header[1].split()[1]
+    elements: list[tuple[str, int, list[list[str]]]] = []
+    for line in header[2:]:
+        words = line.split()
+        if words[0] == "element":
+            elements.append((words[1], int(words[2]), []))
+        elif words[0] == "property":
+            elements[-1][2].append(words[1:])
+    out: dict[str, np.ndarray] = {}
+    body = data[end:]
+    if fmt == "ascii":
+        rows = iter(body.decode("ascii").splitlines())
+        for name, count, props in elements:
+            width = -1 if props[0][0] == "list" else len(props)
+            out[name] = np.array([[float(v) for v in next(rows).split()] for _ in range(count)]).reshape(count, width)
+        assert next(rows, None) is None, "trailing data after the last element"
+        if "face" in out:
+            out["face"] = out["face"][:, 1:].astype(int)
+        return out
+    assert fmt == "binary_little_endian"
+    pos = 0
+    for name, count, props in elements:
+        if props[0][0] == "list":
+            assert props[0][1:3] == ["uchar", "int"]
+            faces = []
+            for _ in range(count):
+                k = body[pos]
+                faces.append(np.frombuffer(body, "<i4", k, pos + 1))
+                pos += 1 + 4 * k
+            out[name] = np.array(faces).reshape(count, -1)
+        else:
+            assert all(p == ["float", axis] for p, axis in zip(props, "xyz"))
+            out[name] = np.frombuffer(body, "<f4", count * len(props), pos).reshape(count, len(props))
+            pos += 4 * count * len(props)
+    assert pos == len(body), "file size does not match the header"
+    return out
+
+
+# --- help, version, usage --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("command", ("",) + SUBCOMMANDS)
+def test_help_of_every_command(command, capsys):
+    argv = [command, "--help"] if command else ["--help"]
+    assert main(argv) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "usage: hullpose" in out
+    assert "exit codes:" in out
+    if command in ("run", "hull", "skeleton"):
+        assert f"(default: {cli.DEFAULT_GRID_HEIGHT} voxels)" in out
+        assert "(default: auto)" in out
+
+
+def test_help_defaults_come_from_the_library(capsys):
+    main(["synth", "--help"])
+    out = capsys.readouterr().out
+    d = cli.SYNTH_DEFAULTS
+    assert f"(default: {d['size'][0]}x{d['size'][1]})" in out
+    assert f"number of frames (default: {d['frames']})" in out
+
+
+def test_version(capsys):
+    assert main(["--version"]) == EXIT_OK
+    assert capsys.readouterr().out.strip() == f"hullpose {cli.hullpose.__version__}"
+
+
+def test_bad_option_is_usage_error(capsys):
+    assert main(["run", "x", "-o", "y", "--thinning", "nope"]) == EXIT_USAGE
+    assert main([]) == EXIT_USAGE
+
+
+# --- synth + info ------------------------------------------------------------------------------------------------
+def test_synth_info_round_trip(capture, capsys):
+    assert (capture / "intri.yml").is_file() and (capture / "gt" / "keypoints3d.json").is_file()
+    assert main(["info", str(capture)]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "easymocap, 4 cameras" in out
+    assert "3 common to all cameras (0..2)" in out
+    assert "masks, images, clean plates" in out
+    assert "fps          30" in out
+    for name in ("01", "02", "03", "04"):
+        assert any(line.split()[:3] == [name, "160x120", "3"] for line in out.splitlines() if line.strip())
+    assert "frame problems: none" in out
+
+
+def test_info_reports_missing_frames(capture, tmp_path, capsys):
+    cap = tmp_path / "cap"
+    shutil.copytree(capture, cap)
+    (cap / "mask" / "02" / "000001.png").unlink()
+    (cap / "images" / "02" / "000001.jpg").unlink()
+    assert main(["info", str(cap)]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "2 common to all cameras" in out
+    assert "camera 02: 1 frame(s) missing (1)" in out
+
+
+# --- errors: one line, no traceback, exit 2 ----------------------------------------------------------------------
+def test_bad_capture_path(tmp_path, capsys):
+    assert main(["info", str(tmp_path / "nope")]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    lines = error_lines(err)
+    assert len(lines) == 1 and lines[0].startswith("hullpose: error: ") and "nope" in lines[0]
+    assert "Traceback" not in err
+
+
+def test_broken_calibration(capture, tmp_path, capsys):
+    cap = tmp_path / "broken"
+    shutil.copytree(capture, cap)
+    (cap / "intri.yml").write_text("%YAML:1.0\nnames: [01, 02\nK_01: !!opencv-matrix {rows: 3\n")
+    for argv in (["info", str(cap)], ["run", str(cap), "-o", str(tmp_path / "out"), *GRID]):
+        assert main(argv) == EXIT_USAGE
+        err = capsys.readouterr().err
+        lines = error_lines(err)
+        assert len(lines) == 1 and lines[0].startswith("hullpose: error: ") and "intri.yml" in lines[0], err
+        assert "Traceback" not in err
+
+
+def test_debug_shows_traceback(tmp_path, capsys):
+    assert main(["info", str(tmp_path / "nope"), "--debug"]) == EXIT_USAGE
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_min_views_out_of_range(capture, tmp_path, capsys):
+    assert main(["run", str(capture), "-o", str(tmp_path / "o"), "--min-views", "9", *GRID]) == EXIT_USAGE
+    assert "--min-views" in capsys.readouterr().err
+
+
+# --- hull and skeleton -------------------------------------------------------------------------------------------
+def test_hull_writes_a_ply_mesh(capture, tmp_path):
+    out = tmp_path / "hull.ply"
+    assert main(["hull", str(capture), "--frame", "1", "-o", str(out), *GRID]) == EXIT_OK
+    ply = read_ply(out)
+    verts, faces = ply["vertex"], ply["face"]
+    assert len(verts) > 0 and faces.shape[1] == 3 and len(faces) > 0
+    assert faces.min() >= 0 and faces.max() < len(verts)
+    # a person standing on the floor of a metric, +z-up world
+    assert -0.1 < verts[:, 2].min() < 0.3 and 1.4 < verts[:, 2].max() < 2.2
+
+
+def test_hull_obj_and_npz(capture, tmp_path):
+    from hullpose.volume import Volume
+
+    assert main(["hull", str(capture), "--frame", "0", "-o", str(tmp_path / "h.obj"), *GRID]) == EXIT_OK
+    lines = (tmp_path / "h.obj").read_text().splitlines()
+    assert any(line.startswith("v ") for line in lines) and any(line.startswith("f ") for line in lines)
+    assert main(["hull", str(capture), "--frame", "0", "-o", str(tmp_path / "h.npz"), *GRID]) == EXIT_OK
+    vol = Volume.load(tmp_path / "h.npz")
+    assert vol.count > 0 and max(vol.shape) <= 64 + 4
+
+
+def test_hull_bad_frame_and_suffix(capture, tmp_path, capsys):
+    assert main(["hull", str(capture), "--frame", "7", "-o", str(tmp_path / "h.ply"), *GRID]) == EXIT_USAGE
+    assert main(["hull", str(capture), "--frame", "0", "-o", str(tmp_path / "h.stl"), *GRID]) == EXIT_USAGE
+    assert len(error_lines(capsys.readouterr().err)) == 2
+
+
+def test_skeleton_writes_points(capture, tmp_path):
+    out = tmp_path / "skel.ply"
+    assert main(["skeleton", str(capture), "--frame", "2", "-o", str(out), *GRID]) == EXIT_OK
+    pts = read_ply(out)["vertex"]
+    assert pts.shape[1] == 3 and 0 < len(pts) < 2000
+
+
+# --- run ------------------------------------------------------------------------------------------------------------
+def _expected_run_code(log: list[dict]) -> set[int]:
+    if cli._stage_module_exists("hullpose.registration"):
+        return {EXIT_OK, EXIT_FRAMES_FAILED}
+    return {EXIT_STAGE_MISSING}
+
+
+def test_run_writes_log_and_keypoints(capture, tmp_path, capsys):
+    out = tmp_path / "res"
+    rc = main(["run", str(capture), "-o", str(out), *GRID])
+    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert [r["frame"] for r in log] == [0, 1, 2]
+    assert all({"frame", "stage", "status", "reason", "timings_ms"} <= set(r) for r in log)
+    assert rc in _expected_run_code(log)
+    doc = json.loads((out / "keypoints3d.json").read_text())
+    assert doc["keypoints"] == list(KEYPOINT_NAMES)
+    assert [f["frame"] for f in doc["frames"]] == [0, 1, 2]
+    assert doc["fps"] == 30.0 and doc["units"] == "m" and doc["up"] == "+z"
+    captured = capsys.readouterr()
+    assert "frames: 3" in captured.out
+    if rc == EXIT_STAGE_MISSING:  # exactly one line says which stage is missing
+        lines = error_lines(captured.err)
+        assert len(lines) == 1 and "not implemented" in lines[0]
+
+
+@pytest.mark.parametrize("spec, frames", [("1:3", [1, 2]), ("0:3:2", [0, 2]), ("2", [2]), (":2", [0, 1])])
+def test_run_frame_selection(capture, tmp_path, spec, frames):
+    out = tmp_path / "res"
+    main(["run", str(capture), "-o", str(out), "--frames", spec, "--no-track", *GRID])
+    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert [r["frame"] for r in log] == frames
+
+
+@pytest.mark.parametrize("spec", ["5:9", "a:b", "1:2:3:4"])
+def test_run_bad_frame_selection(capture, tmp_path, spec, capsys):
+    assert main(["run", str(capture), "-o", str(tmp_path / "o"), "--frames", spec, *GRID]) == EXIT_USAGE
+    assert len(error_lines(capsys.readouterr().err)) == 1
+
+
+def test_exit_codes():
+    ok = FrameResult(0, "ok", stage="done")
+    partial = FrameResult(1, "partial", stage="done")
+    bad = FrameResult(2, "failed", "the visual hull is empty", "hull")
+    missing = FrameResult(3, "failed", "stage 'registration' is not implemented yet (hullpose.registration)", "registration")
+    assert exit_code([ok, partial]) == EXIT_OK
+    assert exit_code([ok, bad]) == EXIT_FRAMES_FAILED
+    assert exit_code([bad]) == EXIT_FRAMES_FAILED
+    assert exit_code([missing, missing]) == EXIT_STAGE_MISSING
+    assert exit_code([bad, missing]) == EXIT_STAGE_MISSING
+
+
+# --- the real console script ---------------------------------------------------------------------------------
+def test_console_script(tmp_path):
+    script = Path(sys.executable).with_name("hullpose")
+    assert script.exists(), f"no console script next to {sys.executable}: install the package (pip install -e .)"
+    proc = subprocess.run([str(script), "info", str(tmp_path / "missing")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == EXIT_USAGE
+    assert error_lines(proc.stderr) == [f"hullpose: error: {tmp_path / 'missing'}: not a folder"]
+    assert proc.stdout == ""
+
+
+# --- exports -------------------------------------------------------------------------------------------------------
+TETRA_V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.5]], float)
+TETRA_F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+
+
+@pytest.mark.parametrize("binary", [True, False])
+def test_ply_mesh_round_trip(tmp_path, binary):
+    ply = read_ply(write_ply_mesh(tmp_path / "t.ply", TETRA_V, TETRA_F, binary=binary))
+    np.testing.assert_allclose(ply["vertex"], TETRA_V)
+    np.testing.assert_array_equal(ply["face"], TETRA_F)
+
+
+@pytest.mark.parametrize("binary", [True, False])
+def test_ply_points_round_trip(tmp_path, binary):
+    pts = np.random.default_rng(0).normal(size=(50, 3))
+    ply = read_ply(write_ply_points(tmp_path / "p.ply", pts, binary=binary))
+    np.testing.assert_allclose(ply["vertex"], pts, rtol=1e-6, atol=1e-6)
+    empty = read_ply(write_ply_points(tmp_path / "e.ply", np.zeros((0, 3)), binary=binary))
+    assert empty["vertex"].shape[0] == 0
+
+
+def test_obj(tmp_path):
+    lines = write_obj(tmp_path / "t.obj", TETRA_V, TETRA_F).read_text().splitlines()
+    v = np.array([[float(x) for x in line.split()[1:]] for line in lines if line.startswith("v ")])
+    f = np.array([[int(x) for x in line.split()[1:]] for line in lines if line.startswith("f ")])
+    np.testing.assert_allclose(v, TETRA_V)
+    np.testing.assert_array_equal(f, TETRA_F + 1)  # OBJ indices are 1-based
+
+
+def test_exports_reject_bad_input(tmp_path):
+    with pytest.raises(ValueError, match="shape"):
+        write_ply_points(tmp_path / "x.ply", np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="only 4 vertices"):
+        write_ply_mesh(tmp_path / "x.ply", TETRA_V, TETRA_F + 1)
+    with pytest.raises(ValueError, match="finite"):
+        write_obj(tmp_path / "x.obj", np.full((3, 3), np.nan), [[0, 1, 2]])
