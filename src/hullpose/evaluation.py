@@ -1,0 +1,95 @@
+"""Accuracy of a result against ground truth: MPJPE, PCK, presence, per-keypoint errors, side swaps.
+
+Errors are Euclidean distances per keypoint and frame, reported in millimetres (the files' ``units``
+say what one coordinate unit is: ``m``, ``cm`` or ``mm``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hullpose.errors import HullposeError
+from hullpose.keypoints import KEYPOINT_NAMES, MIRROR, read_keypoints
+
+_TO_MM = {"m": 1000.0, "cm": 10.0, "mm": 1.0}
+
+
+@dataclass
+class Evaluation:
+    """Accuracy summary over the frames present in both files."""
+
+    frames: int
+    mpjpe_mm: float
+    pck50: float
+    pck100: float
+    presence: float
+    swapped: float  # share of frames whose left/right limbs match the mirrored ground truth better
+    per_keypoint_mm: dict[str, float]
+    per_keypoint_presence: dict[str, float]
+
+    def table(self) -> str:
+        lines = [
+            f"frames {self.frames}  MPJPE {self.mpjpe_mm:.1f} mm  PCK@50 {100 * self.pck50:.1f} %  "
+            f"PCK@100 {100 * self.pck100:.1f} %  presence {100 * self.presence:.1f} %  L/R swapped {100 * self.swapped:.1f} %",
+            f"{'keypoint':<16}{'error mm':>10}{'present %':>11}",
+        ]
+        for n in KEYPOINT_NAMES:
+            lines.append(f"{n:<16}{self.per_keypoint_mm[n]:>10.1f}{100 * self.per_keypoint_presence[n]:>11.1f}")
+        return "\n".join(lines)
+
+
+def evaluate_arrays(pred: np.ndarray, gt: np.ndarray, *, to_mm: float = 1000.0) -> Evaluation:
+    """Compare (F, 18, 4) predictions (confidence 0 = missing) with (F, 18, >=3) ground truth."""
+    pred = np.asarray(pred, float)
+    gt = np.asarray(gt, float)[..., :3]
+    if pred.shape[:2] != gt.shape[:2]:
+        raise ValueError(f"prediction {pred.shape} and ground truth {gt.shape} differ in frames or keypoints")
+    present = (pred[..., 3] > 0) & np.all(np.isfinite(pred[..., :3]), axis=-1)
+    err = np.linalg.norm(pred[..., :3] - gt, axis=-1) * to_mm
+    valid = present & np.all(np.isfinite(gt), axis=-1)
+    e = err[valid]
+    # a frame is swapped when mirroring the prediction's sides brings it closer to the truth
+    mirrored = pred[:, list(MIRROR), :3]
+    err_m = np.linalg.norm(mirrored - gt, axis=-1) * to_mm
+    both = valid & valid[:, list(MIRROR)]
+    side = np.array([i for i, n in enumerate(KEYPOINT_NAMES) if n.startswith(("left_", "right_"))])
+    swapped = []
+    for f in range(len(pred)):
+        m = both[f, side]
+        if m.any():
+            swapped.append(err_m[f, side][m].mean() + 1e-9 < err[f, side][m].mean())
+    per_kp = {n: float(np.nanmean(np.where(valid[:, j], err[:, j], np.nan))) if valid[:, j].any() else float("nan") for j, n in enumerate(KEYPOINT_NAMES)}
+    per_pres = {n: float(present[:, j].mean()) for j, n in enumerate(KEYPOINT_NAMES)}
+    return Evaluation(
+        frames=len(pred),
+        mpjpe_mm=float(e.mean()) if e.size else float("nan"),
+        pck50=float((e <= 50).sum() / valid.size) if valid.size else 0.0,
+        pck100=float((e <= 100).sum() / valid.size) if valid.size else 0.0,
+        presence=float(present.mean()) if present.size else 0.0,
+        swapped=float(np.mean(swapped)) if swapped else 0.0,
+        per_keypoint_mm=per_kp,
+        per_keypoint_presence=per_pres,
+    )
+
+
+def evaluate_files(result: Path, ground_truth: Path) -> Evaluation:
+    """Evaluate a ``keypoints3d.json`` result against a ground-truth file, on their common frames.
+
+    PCK counts a missing keypoint as wrong; MPJPE is over the keypoints that were found.
+    """
+    rf, rk, rh = read_keypoints(result)
+    gf, gk, gh = read_keypoints(ground_truth)
+    ru, gu = rh.get("units", "m"), gh.get("units", "m")
+    if ru != gu:
+        raise HullposeError(f"units differ: result in {ru}, ground truth in {gu}")
+    common = sorted(set(rf) & set(gf))
+    if not common:
+        raise HullposeError(f"{result} and {ground_truth} have no frame in common")
+    ri = {f: i for i, f in enumerate(rf)}
+    gi = {f: i for i, f in enumerate(gf)}
+    pred = rk[[ri[f] for f in common]]
+    gt = gk[[gi[f] for f in common]]
+    return evaluate_arrays(pred, gt, to_mm=_TO_MM.get(ru, 1.0))

@@ -1,0 +1,443 @@
+"""Model registration: the cleaned skeleton graph to the 18-keypoint human model.
+
+Rules 4-6 of the reference method (section 3.2), after rules 1-3 (:mod:`hullpose.simplify`):
+
+4. the head is the end point whose surrounding hull fits a sphere best (of a head's size, near the top);
+5. the feet are the two end points farthest from the head along the graph; the other two are the hands;
+6. intermediate joints (elbows, knees, ankles) at curvature extrema of the resampled branches.
+
+Beyond the method, so that every keypoint comes out in every frame where the body is visible:
+
+- a joint on a straight limb (no curvature extremum) is placed by body proportions along the branch,
+  with a lower confidence;
+- hands, feet and head are centroids of the hull voxels around the end of their branch (the keypoints
+  are body-part centres, not skeleton tips); the neck is the thinnest place between head and chest;
+- shoulders and hips are extrapolated along the upper arm and thigh axes from the elbows and knees
+  (the skeleton's arm and leg branches join the trunk at its medial axis, not at the joints);
+- left and right are the person's own: the facing direction comes from the feet (toes point forward),
+  else from the knees (they flex backwards);
+- each keypoint has a confidence in [0, 1] that says how it was found.
+
+Body proportions are fractions of the stature (Drillis & Contini 1966, as tabulated by Winter,
+*Biomechanics and Motor Control of Human Movement*); the stature is estimated from the head-to-foot
+path of the skeleton, so nothing depends on the capture's units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial import cKDTree
+
+from hullpose.graph import SkeletonGraph, build_graph
+from hullpose.keypoints import INDEX, KEYPOINT_NAMES, MIRROR
+from hullpose.simplify import oriented_path, simplify
+from hullpose.volume import Volume
+
+#: Segment lengths as fractions of stature (Drillis & Contini; Winter, table 4.1).
+UPPER_ARM = 0.186
+FOREARM = 0.146
+HAND = 0.108
+THIGH = 0.245
+SHANK = 0.246
+FOOT_LENGTH = 0.152
+ANKLE_HEIGHT = 0.039
+HEAD_RADIUS = 0.06  # about half the head's breadth (0.11 H) or length
+
+
+@dataclass(frozen=True)
+class RegistrationParams:
+    """Thresholds of the registration, in voxels at grid height 256 (scaled with the grid)."""
+
+    #: Rule 1: end branches shorter than this (beyond the local hull radius) are removed.
+    prune_voxels: float = 8.0
+    #: Rule 2: junctions closer than this are merged.
+    merge_voxels: float = 8.0
+    #: Smoothing (voxels) of branches before curvature is measured.
+    smooth_voxels: float = 2.0
+    #: A limb is bent when its direction turns by more than this at the joint (degrees).
+    bend_degrees: float = 20.0
+    #: The grid height these voxel counts refer to.
+    reference_grid: int = 256
+
+
+@dataclass
+class Registration:
+    """The registered model of one frame."""
+
+    keypoints: np.ndarray  # (18, 4) world x, y, z, confidence
+    reason: str = ""
+    notes: list[str] = field(default_factory=list)
+    graph: SkeletonGraph | None = None
+    ends: dict[str, object] = field(default_factory=dict)
+
+
+class _Tree:
+    """Paths and arc lengths over the cleaned skeleton tree, in voxel units."""
+
+    def __init__(self, sg: SkeletonGraph):
+        self.sg = sg
+        self.g = sg.graph
+
+    def path(self, a, b) -> list[int]:
+        """Voxel indices along the tree from node a to node b."""
+        nodes = nx.shortest_path(self.g, a, b, weight="length")
+        out: list[int] = []
+        for u, v in zip(nodes, nodes[1:]):
+            k = min(self.g[u][v], key=lambda kk: self.g[u][v][kk]["length"])
+            p = oriented_path(self.g, u, v, k)
+            out += p if not out else p[1:]
+        if not out:
+            out = [self.g.nodes[a]["voxels"][0]]
+        return out
+
+    def nodes_on(self, a, b) -> list:
+        return nx.shortest_path(self.g, a, b, weight="length")
+
+    def dist(self, a, b) -> float:
+        return nx.shortest_path_length(self.g, a, b, weight="length")
+
+
+def _resample(points: np.ndarray, step: float = 1.0, smooth: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """A polyline resampled every ``step`` (voxels) and optionally Gaussian-smoothed; returns points and arc length."""
+    if len(points) < 2:
+        return points.astype(float), np.zeros(len(points))
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    arc = np.concatenate([[0], np.cumsum(seg)])
+    n = max(int(np.ceil(arc[-1] / step)) + 1, 2)
+    s = np.linspace(0, arc[-1], n)
+    res = np.stack([np.interp(s, arc, points[:, i]) for i in range(3)], axis=1)
+    if smooth > 0 and n > 3:
+        res = gaussian_filter1d(res, smooth / step, axis=0, mode="nearest")
+    return res, s
+
+
+def _at(pts: np.ndarray, arc: np.ndarray, s: float) -> np.ndarray:
+    s = float(np.clip(s, arc[0], arc[-1]))
+    return np.array([np.interp(s, arc, pts[:, i]) for i in range(3)])
+
+
+def _bend(pts: np.ndarray, arc: np.ndarray, lo: float, hi: float, chord: float) -> tuple[float, float]:
+    """Arc length in [lo, hi] where the polyline turns most over ``chord`` on each side, and that angle (deg)."""
+    best_s, best_a = 0.5 * (lo + hi), 0.0
+    for s in arc[(arc >= lo) & (arc <= hi)]:
+        p0, p1, p2 = _at(pts, arc, s - chord), _at(pts, arc, s), _at(pts, arc, s + chord)
+        d1, d2 = p1 - p0, p2 - p1
+        n1, n2 = np.linalg.norm(d1), np.linalg.norm(d2)
+        if n1 < 1e-9 or n2 < 1e-9:
+            continue
+        a = np.degrees(np.arccos(np.clip(d1 @ d2 / (n1 * n2), -1, 1)))
+        if a > best_a:
+            best_s, best_a = s, a
+    return best_s, best_a
+
+
+def _axis(points: np.ndarray) -> np.ndarray:
+    """Unit principal direction of a point set, pointing from its first point towards its last."""
+    c = points - points.mean(axis=0)
+    _, _, vt = np.linalg.svd(c, full_matrices=False)
+    d = vt[0]
+    if d @ (points[-1] - points[0]) < 0:
+        d = -d
+    return d / np.linalg.norm(d)
+
+
+def _sphere_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Least-squares sphere through points (algebraic fit): centre, radius, RMS residual."""
+    A = np.hstack([2 * points, np.ones((len(points), 1))])
+    b = (points**2).sum(axis=1)
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    c = sol[:3]
+    r = float(np.sqrt(max(sol[3] + c @ c, 1e-12)))
+    res = float(np.sqrt(np.mean((np.linalg.norm(points - c, axis=1) - r) ** 2)))
+    return c, r, res
+
+
+def surface_voxels(occ: np.ndarray) -> np.ndarray:
+    """Indices (N, 3) of occupied voxels with a 6-neighbour outside."""
+    p = np.pad(occ, 1)
+    interior = p[1:-1, 1:-1, 1:-1].copy()
+    for ax in range(3):
+        for sh in (-1, 1):
+            interior &= np.roll(p, sh, axis=ax)[1:-1, 1:-1, 1:-1]
+    return np.argwhere(occ & ~interior)
+
+
+def register(
+    skeleton: Volume,
+    hull: Volume,
+    *,
+    up: np.ndarray = np.array([0.0, 0.0, 1.0]),
+    params: RegistrationParams = RegistrationParams(),
+) -> Registration:
+    """The 18 keypoints of one frame from its skeleton and hull (same grid).
+
+    Returns a :class:`Registration` whose keypoints have confidence 0 (and NaN coordinates) where no
+    sound estimate exists; ``reason`` says why.
+    """
+    kp = np.full((len(KEYPOINT_NAMES), 4), np.nan)
+    kp[:, 3] = 0.0
+    scale = hull.shape[int(np.argmax(hull.shape))] / params.reference_grid
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    sg = build_graph(skeleton.occupancy)
+    if len(sg.points) == 0:
+        return Registration(kp, "the skeleton is empty")
+    surf = surface_voxels(hull.occupancy)
+    surf_tree = cKDTree(surf)
+    radius = surf_tree.query(sg.points, k=1)[0]
+    counts = simplify(sg, prune_length=params.prune_voxels * scale, merge_length=params.merge_voxels * scale, radius=radius)
+    notes = [f"graph: {counts['pruned']} short branches pruned, {counts['merged']} junctions merged, {counts['loops']} loops broken"]
+    g = sg.graph
+    ends = [n for n in g.nodes if g.degree(n) == 1]
+    if len(ends) < 2:
+        return Registration(kp, f"the cleaned skeleton has {len(ends)} end point(s); need head, hands and feet", notes, sg)
+    tree = _Tree(sg)
+
+    # --- rule 4: the head -------------------------------------------------------------------------------
+    pts_of = {n: sg.points[g.nodes[n]["voxels"][0]].astype(float) for n in ends}
+    extent = (hull.occupancy.shape * np.abs(up)).sum()  # voxels along the up axis
+    stature0 = max(tree.dist(a, b) for a in ends for b in ends) / 1.15  # rough: longest path ~ 1.15 H
+    heights = {n: pts_of[n] @ up for n in ends}
+    top = max(heights.values())
+    head_scores = {}
+    for n in ends:
+        near = surf[surf_tree.query_ball_point(pts_of[n], r=2.2 * HEAD_RADIUS * stature0)]
+        if len(near) < 10:
+            head_scores[n] = np.inf
+            continue
+        _, r, res = _sphere_fit(near.astype(float))
+        size_err = abs(np.log(max(r, 1e-6) / (HEAD_RADIUS * stature0 * 1.5)))
+        low = (top - heights[n]) / max(extent, 1)
+        head_scores[n] = res / max(r, 1e-6) + 0.5 * size_err + 2.0 * low
+    head = min(head_scores, key=head_scores.get)
+
+    # --- rule 5: feet, then hands -----------------------------------------------------------------------
+    others = [n for n in ends if n != head]
+    by_dist = sorted(others, key=lambda n: tree.dist(head, n), reverse=True)
+    feet = by_dist[:2]
+    if len(feet) < 2:
+        return Registration(kp, "only one end point besides the head: the legs cannot be told apart", notes, sg)
+    foot_paths = [tree.nodes_on(head, f) for f in feet]
+    common = [a for a, b in zip(*foot_paths) if a == b]
+    pelvis_node = common[-1]
+    rest = [n for n in others if n not in feet]
+    trunk_nodes = set(tree.nodes_on(head, pelvis_node))
+    hands = []
+    for n in sorted(rest, key=lambda n: tree.dist(pelvis_node, n), reverse=True):
+        # a second hand must hang off the trunk on its own branch, not be a finger of the first
+        if not hands or set(tree.nodes_on(hands[0], n)) & trunk_nodes:
+            hands.append(n)
+        if len(hands) == 2:
+            break
+    extra = len(rest) - len(hands)
+    if extra:
+        notes.append(f"{extra} extra end point(s) ignored")
+    _keep_subtree(sg, tree, [head, *feet, *hands])
+
+    stature = (tree.dist(head, feet[0]) + tree.dist(head, feet[1])) / 2 / 1.0
+    # the skeleton's head end is near the head's centre and its foot end near the toes: head-to-foot
+    # path ~ stature minus the head radius and ankle height, plus the foot's length
+    stature = stature / (1 - HEAD_RADIUS - ANKLE_HEIGHT + 0.7 * FOOT_LENGTH)
+    H = stature
+    smooth = params.smooth_voxels * scale
+
+    # hull points (subsampled) assigned to their nearest skeleton voxel of the tree, for part centroids
+    keep_vox = sorted({v for _, _, d in g.edges(data=True) for v in d["path"]})
+    skel_tree = cKDTree(sg.points[keep_vox])
+    sub = np.argwhere(hull.occupancy[::2, ::2, ::2]) * 2
+    owner = np.asarray(keep_vox)[skel_tree.query(sub, k=1)[1]]
+
+    def centroid_near(path_vox: list[int], arc: np.ndarray, s_from: float) -> np.ndarray | None:
+        """Centroid of the hull voxels owned by the part of a (raw voxel) path beyond arc length s_from."""
+        sel = np.asarray(path_vox)[arc >= s_from]
+        m = np.isin(owner, sel)
+        return sub[m].mean(axis=0) if m.sum() >= 5 else None
+
+    def raw(path_vox: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        p = sg.path_points(path_vox)
+        a = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+        return p, a
+
+    conf = np.zeros(len(KEYPOINT_NAMES))
+    pos = np.full((len(KEYPOINT_NAMES), 3), np.nan)
+
+    # --- trunk: head end -> chest -> pelvis -------------------------------------------------------------
+    trunk_vox = tree.path(head, pelvis_node)
+    trunk_raw, trunk_arc_raw = raw(trunk_vox)
+    trunk, trunk_arc = _resample(trunk_raw, 1.0, smooth)
+    attach = []
+    for h in hands:
+        hp = tree.nodes_on(head, h)
+        on_trunk = [n for n in hp if n in set(tree.nodes_on(head, pelvis_node))]
+        attach.append(on_trunk[-1])
+    chest_s = None
+    if attach:
+        s_att = [tree.dist(head, a) for a in attach]
+        chest_s = float(np.mean(s_att))
+    else:
+        chest_s = 0.35 * trunk_arc[-1]
+    # neck: the thinnest place of the trunk between the head end and the chest
+    r_trunk = surf_tree.query(trunk, k=1)[0]
+    lo, hi = 0.25 * chest_s, 0.95 * chest_s
+    win = (trunk_arc >= lo) & (trunk_arc <= hi)
+    if win.any():
+        i = np.flatnonzero(win)[np.argmin(r_trunk[win])]
+        neck_s = float(trunk_arc[i])
+        pos[INDEX["neck"]] = trunk[i]
+        conf[INDEX["neck"]] = 0.9
+    else:
+        neck_s = 0.6 * chest_s
+        pos[INDEX["neck"]] = _at(trunk, trunk_arc, neck_s)
+        conf[INDEX["neck"]] = 0.5
+    # head: the centroid of the hull above the skull base (a little above the neck's middle)
+    skull = neck_s - 0.025 * H / 1.0
+    sel = np.asarray(trunk_vox)[trunk_arc_raw <= max(skull, 1.0)]
+    m = np.isin(owner, sel)
+    if m.sum() >= 5:
+        pos[INDEX["head"]] = sub[m].mean(axis=0)
+        conf[INDEX["head"]] = 0.9
+    else:
+        pos[INDEX["head"]] = trunk[0]
+        conf[INDEX["head"]] = 0.5
+
+    # --- legs -------------------------------------------------------------------------------------------------
+    legs = []
+    for f in feet:
+        vox = tree.path(pelvis_node, f)  # from the pelvis junction down to the foot end
+        legs.append(_limb(vox, raw, centroid_near, smooth, H, params, distal=(SHANK, THIGH), leg=True))
+    arms = []
+    for h, a in zip(hands, attach):
+        vox = tree.path(a, h)
+        arms.append(_limb(vox, raw, centroid_near, smooth, H, params, distal=(FOREARM, UPPER_ARM), leg=False))
+
+    # --- facing and sides ----------------------------------------------------------------------------------
+    forward = np.zeros(3)
+    for leg in legs:
+        if leg["end"] is not None and leg["mid2"] is not None:
+            d = leg["end"] - leg["mid2"]
+            forward += d - (d @ up) * up
+    facing_conf = 0.9
+    if np.linalg.norm(forward) < 1e-6 * H:
+        facing_conf = 0.5
+        for leg in legs:  # knees flex backwards: the knee is ahead of the hip-ankle line
+            if leg["mid1"] is not None and leg["mid2"] is not None and leg["root"] is not None:
+                line = leg["mid2"] - leg["root"]
+                t = (leg["mid1"] - leg["root"]) @ line / max(line @ line, 1e-9)
+                d = leg["mid1"] - (leg["root"] + t * line)
+                forward += d - (d @ up) * up
+    if np.linalg.norm(forward) < 1e-9:
+        forward = np.cross(up, np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0]))
+        facing_conf = 0.2
+        notes.append("facing direction unknown: left/right are a guess")
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, up)
+
+    def side_order(limbs, ref):
+        """(left, right) limb order from the lateral position of their root joints."""
+        if len(limbs) < 2:
+            return limbs, [None]
+        x = [((l["root"] if l["root"] is not None else l["raw"][0]) - ref) @ right for l in limbs]
+        return (limbs if x[0] < x[1] else limbs[::-1]), x
+
+    pelvis_ref = trunk[-1]
+    chest_ref = _at(trunk, trunk_arc, chest_s)
+    legs_lr, _ = side_order(legs, pelvis_ref)
+    arms_lr, _ = side_order(arms, chest_ref)
+    limb_conf = min(facing_conf, 1.0)
+    for side, leg in zip(("left", "right"), legs_lr):
+        for name, key in ((f"{side}_hip", "root"), (f"{side}_knee", "mid1"), (f"{side}_ankle", "mid2"), (f"{side}_foot", "end")):
+            if leg[key] is not None:
+                pos[INDEX[name]] = leg[key]
+                conf[INDEX[name]] = leg[key + "_conf"] * limb_conf
+    for side, arm in zip(("left", "right"), arms_lr):
+        for name, key in ((f"{side}_shoulder", "root"), (f"{side}_elbow", "mid1"), (f"{side}_hand", "end")):
+            if arm[key] is not None:
+                pos[INDEX[name]] = arm[key]
+                conf[INDEX[name]] = arm[key + "_conf"] * limb_conf
+    # chest and pelvis: midpoints of the shoulders and hips (the model's definition)
+    for mid, (a, b), fallback in (("chest", ("left_shoulder", "right_shoulder"), chest_ref), ("pelvis", ("left_hip", "right_hip"), pelvis_ref)):
+        ia, ib = INDEX[a], INDEX[b]
+        if conf[ia] > 0 and conf[ib] > 0:
+            pos[INDEX[mid]] = (pos[ia] + pos[ib]) / 2
+            conf[INDEX[mid]] = min(conf[ia], conf[ib])
+        else:
+            pos[INDEX[mid]] = fallback
+            conf[INDEX[mid]] = 0.4
+
+    ok = conf > 0
+    kp[ok, :3] = hull.to_world(pos[ok])
+    kp[ok, 3] = conf[ok]
+    missing = [KEYPOINT_NAMES[i] for i in np.flatnonzero(~ok)]
+    reason = f"not found: {', '.join(missing)}" if missing else ""
+    return Registration(kp, reason, notes, sg, {"head": head, "feet": feet, "hands": hands, "pelvis": pelvis_node})
+
+
+def _keep_subtree(sg: SkeletonGraph, tree: "_Tree", ends: list) -> None:
+    """Remove every branch that is not on a path between the chosen end points (then dissolve)."""
+    from hullpose.simplify import dissolve
+
+    g = sg.graph
+    keep_nodes: set = set()
+    for e in ends[1:]:
+        keep_nodes |= set(tree.nodes_on(ends[0], e))
+    keep_nodes.add(ends[0])
+    g.remove_nodes_from([n for n in list(g.nodes) if n not in keep_nodes])
+    for n in list(g.nodes):
+        if n not in ends:
+            dissolve(sg, n)
+
+
+def _limb(vox, raw, centroid_near, smooth, H, params: RegistrationParams, *, distal: tuple[float, float], leg: bool) -> dict:
+    """Joints of one limb branch (voxel path from the trunk to the end point).
+
+    Legs: foot centroid, ankle (the bend between shank and foot), knee, hip. Arms: hand centroid, (wrist),
+    elbow, shoulder. ``distal`` are the (middle, proximal) segment lengths as fractions of stature.
+    """
+    p_raw, a_raw = raw(vox)
+    pts, arc = _resample(p_raw, 1.0, smooth)
+    L = arc[-1]
+    out = {"raw": pts, "root": None, "mid1": None, "mid2": None, "end": None}
+    if L < 0.1 * H:
+        for k in ("root", "mid1", "mid2", "end"):
+            out[k + "_conf"] = 0.0
+        return out
+    # distance from the end point, so that the distal joints are placed first
+    back = L - arc
+    seg_mid, seg_prox = distal
+    if leg:
+        # ankle: where the shank turns into the foot, within a foot's length of the end
+        s_ank, ang = _bend(pts, arc, L - 1.3 * FOOT_LENGTH * H, L - 0.25 * FOOT_LENGTH * H, 0.05 * H)
+        if ang >= params.bend_degrees:
+            out["mid2"], out["mid2_conf"] = _at(pts, arc, s_ank), 0.9
+        else:
+            s_ank = L - 0.6 * FOOT_LENGTH * H
+            out["mid2"], out["mid2_conf"] = _at(pts, arc, s_ank), 0.6
+        c = centroid_near(vox, a_raw, s_ank + 0.01 * H)
+        out["end"], out["end_conf"] = (c, 0.9) if c is not None else (pts[-1], 0.5)
+        s_dist = s_ank
+    else:
+        # hand: centroid of the hull past the wrist (a hand's length from the end, less the tip's retreat)
+        s_wr = L - 0.8 * HAND * H
+        c = centroid_near(vox, a_raw, s_wr)
+        out["end"], out["end_conf"] = (c, 0.9) if c is not None else (pts[-1], 0.5)
+        out["mid2"], out["mid2_conf"] = _at(pts, arc, s_wr), 0.6  # wrist (not a model keypoint)
+        s_dist = s_wr
+    # middle joint (knee / elbow): curvature extremum around its expected place, else by proportion
+    expect = s_dist - seg_mid * H
+    s_mid, ang = _bend(pts, arc, expect - 0.35 * seg_mid * H, expect + 0.35 * seg_mid * H, 0.06 * H)
+    if ang >= params.bend_degrees and s_mid > 0:
+        out["mid1"], out["mid1_conf"] = _at(pts, arc, s_mid), 0.9
+    else:
+        s_mid = max(expect, 0.0)
+        out["mid1"], out["mid1_conf"] = _at(pts, arc, s_mid), 0.6
+    # proximal joint (hip / shoulder): along the proximal segment's axis from the middle joint
+    prox = pts[(arc <= s_mid) & (arc >= s_mid - 0.7 * seg_prox * H)]
+    if len(prox) >= 3:
+        d = _axis(prox[::-1])  # pointing from the middle joint towards the trunk
+        out["root"], out["root_conf"] = out["mid1"] + d * seg_prox * H, 0.7
+    else:
+        out["root"], out["root_conf"] = pts[0], 0.4
+    return out

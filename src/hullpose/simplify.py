@@ -1,0 +1,211 @@
+"""Rules 1-3 of the reference method (section 3.2): clean a noisy skeleton graph into a tree.
+
+1. Remove end branches shorter than a threshold, with their end points. We also count as short a branch
+   that barely leaves the body: its length minus the hull's local radius at its junction (a bump on a
+   thick torso makes a branch as long as the torso is thick).
+2. Merge neighbouring junctions closer than a threshold.
+3. Break loops: a loop through a single node becomes a new end point (the loop is cut at its farthest
+   voxel); a loop through two or more nodes loses its shortest branch (the redundant link: two limbs
+   touching, or a small tunnel left in the hull).
+
+The rules are applied in turn until nothing changes. All lengths are in voxels.
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+
+from hullpose.graph import SkeletonGraph, path_length
+
+
+def oriented_path(g: nx.MultiGraph, u, v, key) -> list[int]:
+    """The voxel path of edge (u, v, key) running from u to v."""
+    d = g.edges[u, v, key]
+    path = d["path"]
+    if u == v:
+        return list(path)
+    return list(path) if d.get("start", min(u, v)) == u else list(path)[::-1]
+
+
+def _add_path_edge(sg: SkeletonGraph, u, v, path: list[int]) -> None:
+    """Add an edge whose path runs from u to v (``start`` records the orientation)."""
+    sg.graph.add_edge(u, v, path=path, length=path_length(sg.path_points(path)), start=u)
+
+
+def normalise_orientation(sg: SkeletonGraph) -> None:
+    """Record each edge's orientation explicitly (build_graph stores paths from the lower node id)."""
+    for u, v, k, d in sg.graph.edges(keys=True, data=True):
+        d.setdefault("start", min(u, v))
+
+
+def dissolve(sg: SkeletonGraph, n) -> bool:
+    """Join the two edges of a degree-2 node into one edge (the node disappears). Returns True if done."""
+    g = sg.graph
+    if n not in g or g.degree(n) != 2 or g.number_of_edges(n, n) > 0:
+        return False
+    (a, _, ka), (b, _, kb) = [(w, n, k) for _, w, k in g.edges(n, keys=True)]
+    p1 = oriented_path(g, a, n, ka)
+    p2 = oriented_path(g, n, b, kb)
+    g.remove_edge(a, n, ka)
+    g.remove_edge(n, b, kb)
+    g.remove_node(n)
+    _add_path_edge(sg, a, b, p1 + p2[1:])
+    return True
+
+
+def dissolve_all(sg: SkeletonGraph) -> None:
+    for n in list(sg.graph.nodes):
+        if sg.graph.nodes.get(n, {}).get("kind") != "end":
+            dissolve(sg, n)
+
+
+def node_radius(sg: SkeletonGraph, n, radius: np.ndarray) -> float:
+    return float(radius[sg.graph.nodes[n]["voxels"]].max())
+
+
+def prune_short_branches(sg: SkeletonGraph, min_length: float, radius: np.ndarray | None = None, protected=()) -> int:
+    """Rule 1: remove end branches shorter than ``min_length`` (plus the local radius at their junction).
+
+    Shortest first, one at a time, so that of two short branches at one junction the longer survives
+    once the junction is dissolved. Returns the number of branches removed.
+    """
+    g = sg.graph
+    removed = 0
+    while True:
+        best, best_excess = None, np.inf
+        for u, v, k, d in g.edges(keys=True, data=True):
+            if u == v:
+                continue
+            du, dv = g.degree(u), g.degree(v)
+            if (du == 1) == (dv == 1) or max(du, dv) < 3:
+                continue  # only branches from a junction to an end point
+            end, junction = (u, v) if du == 1 else (v, u)
+            if end in protected:
+                continue
+            r = node_radius(sg, junction, radius) if radius is not None else 0.0
+            excess = d["length"] - r
+            if excess < min_length and excess < best_excess:
+                best, best_excess = (end, junction, k), excess
+        if best is None:
+            return removed
+        end, junction, k = best
+        g.remove_edge(end, junction, k)
+        g.remove_node(end)
+        dissolve(sg, junction)
+        removed += 1
+
+
+def merge_close_junctions(sg: SkeletonGraph, min_length: float) -> int:
+    """Rule 2: contract edges shorter than ``min_length`` between two junctions into one junction node."""
+    g = sg.graph
+    merged = 0
+    while True:
+        cand = [
+            (d["length"], u, v, k)
+            for u, v, k, d in g.edges(keys=True, data=True)
+            if u != v and g.degree(u) >= 3 and g.degree(v) >= 3 and d["length"] < min_length
+        ]
+        if not cand:
+            return merged
+        _, u, v, k = min(cand)
+        path = g.edges[u, v, k]["path"]
+        g.remove_edge(u, v, k)
+        voxels = list(dict.fromkeys(g.nodes[u]["voxels"] + g.nodes[v]["voxels"] + list(path)))
+        for _, w, kw in list(g.edges(v, keys=True)):
+            p = oriented_path(g, v, w, kw) if w != v else list(g.edges[v, v, kw]["path"])
+            g.remove_edge(v, w, kw)
+            if w == v:
+                _add_path_edge(sg, u, u, p)
+            else:
+                _add_path_edge(sg, u, w, p)
+        g.remove_node(v)
+        g.nodes[u]["voxels"] = voxels
+        g.nodes[u]["pos"] = sg.points[voxels].mean(axis=0)
+        g.nodes[u]["kind"] = "junction"
+        merged += 1
+        dissolve(sg, u)
+
+
+def break_loops(sg: SkeletonGraph) -> int:
+    """Rule 3: turn every loop into tree branches. Returns the number of loops broken."""
+    g = sg.graph
+    broken = 0
+    # loops through a single node: the loop becomes a branch to a new end point at its farthest voxel
+    for u, _, k in [(u, v, k) for u, v, k in g.edges(keys=True) if u == v]:
+        if not g.has_edge(u, u, k):
+            continue
+        path = list(g.edges[u, u, k]["path"])
+        g.remove_edge(u, u, k)
+        pts = sg.path_points(path)
+        arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        mid = int(np.argmin(np.abs(arc - arc[-1] / 2)))
+        new = max(g.nodes) + 1
+        g.add_node(new, kind="end", voxels=[path[mid]], pos=sg.points[path[mid]].astype(float))
+        _add_path_edge(sg, u, new, path[: mid + 1])
+        broken += 1
+        dissolve(sg, u)
+    # loops through several nodes: drop the shortest edge of each cycle until the graph is a forest
+    while True:
+        simple = nx.Graph()
+        for u, v, k, d in g.edges(keys=True, data=True):
+            if simple.has_edge(u, v):  # two parallel paths: a 2-node loop
+                other = simple.edges[u, v]
+                drop = (u, v, k) if d["length"] >= other["length"] else (u, v, other["key"])
+                g.remove_edge(*drop)
+                broken += 1
+                dissolve(sg, u)
+                dissolve(sg, v)
+                break
+            simple.add_edge(u, v, key=k, length=d["length"])
+        else:
+            try:
+                cycle = nx.find_cycle(simple)
+            except nx.NetworkXNoCycle:
+                return broken
+            u, v = min(cycle, key=lambda e: simple.edges[e[0], e[1]]["length"])[:2]
+            g.remove_edge(u, v, simple.edges[u, v]["key"])
+            broken += 1
+            dissolve(sg, u)
+            dissolve(sg, v)
+
+
+def keep_largest_component(sg: SkeletonGraph) -> int:
+    """Drop every connected component but the one with the longest total path. Returns how many were dropped."""
+    g = sg.graph
+    comps = list(nx.connected_components(g))
+    if len(comps) <= 1:
+        return 0
+
+    def total(c):
+        return sum(d["length"] for _, _, d in g.subgraph(c).edges(data=True)) + len(c) * 1e-6
+
+    best = max(comps, key=total)
+    for c in comps:
+        if c is not best:
+            g.remove_nodes_from(c)
+    return len(comps) - 1
+
+
+def simplify(
+    sg: SkeletonGraph,
+    *,
+    prune_length: float,
+    merge_length: float,
+    radius: np.ndarray | None = None,
+    max_rounds: int = 20,
+) -> dict[str, int]:
+    """Apply rules 1-3 until the graph stops changing; returns how often each rule fired."""
+    normalise_orientation(sg)
+    counts = {"components": keep_largest_component(sg), "pruned": 0, "merged": 0, "loops": 0}
+    dissolve_all(sg)
+    for _ in range(max_rounds):
+        a = prune_short_branches(sg, prune_length, radius)
+        b = merge_close_junctions(sg, merge_length)
+        c = break_loops(sg)
+        counts["pruned"] += a
+        counts["merged"] += b
+        counts["loops"] += c
+        if a == b == c == 0:
+            break
+    return counts
