@@ -143,10 +143,19 @@ def test_bad_capture_path(tmp_path, capsys):
     assert "Traceback" not in err
 
 
-def test_broken_calibration(capture, tmp_path, capsys):
+BROKEN_INTRI = {
+    # unparsable YAML (OpenCV 5 raises SystemError from cv2.FileStorage here, not cv2.error)
+    "syntax": "%YAML:1.0\nnames: [01, 02\nK_01: !!opencv-matrix {rows: 3\n",
+    # parses, but camera 01's intrinsic matrix is 2x2
+    "shape": '%YAML:1.0\nnames: ["01", "02", "03", "04"]\nK_01: !!opencv-matrix\n  rows: 2\n  cols: 2\n  dt: d\n  data: [1, 0, 0, 1]\n',
+}
+
+
+@pytest.mark.parametrize("kind", sorted(BROKEN_INTRI))
+def test_broken_calibration(capture, tmp_path, capsys, kind):
     cap = tmp_path / "broken"
     shutil.copytree(capture, cap)
-    (cap / "intri.yml").write_text("%YAML:1.0\nnames: [01, 02\nK_01: !!opencv-matrix {rows: 3\n")
+    (cap / "intri.yml").write_text(BROKEN_INTRI[kind])
     for argv in (["info", str(cap)], ["run", str(cap), "-o", str(tmp_path / "out"), *GRID]):
         assert main(argv) == EXIT_USAGE
         err = capsys.readouterr().err
