@@ -44,8 +44,9 @@ def _open_fs(path: Path) -> cv2.FileStorage:
         raise CalibrationError(f"{path}: file not found")
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as exc:
-        raise CalibrationError(f"{path}: not a readable OpenCV FileStorage file ({exc.err.strip()})") from None
+    except (cv2.error, SystemError) as exc:  # binary garbage surfaces as SystemError in some OpenCV builds
+        detail = getattr(exc, "err", None) or str(exc.__cause__ or exc)
+        raise CalibrationError(f"{path}: not a readable OpenCV FileStorage file ({detail.strip()})") from None
     if not fs.isOpened():
         raise CalibrationError(f"{path}: not a readable OpenCV FileStorage file")
     return fs
@@ -115,6 +116,7 @@ def read_easymocap(intri: Path, extri: Path) -> list[Camera]:
         w = fi.getNode(f"W_{name}")
         if not h.empty() and not w.empty():
             size = (int(w.real()), int(h.real()))
+        _camera(name, K, dist, np.eye(3), np.zeros(3), size, intri)  # intrinsics: blame the file they come from
         cams.append(_camera(name, K, dist, rot, t, size, extri))
     return cams
 
@@ -155,7 +157,7 @@ def decompose_projection(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     if P.shape != (3, 4):
         raise CalibrationError(f"a projection matrix must be 3x4, got shape {P.shape}")
     M = P[:, :3]
-    if abs(np.linalg.det(M)) < 1e-12:
+    if abs(np.linalg.det(M)) <= 1e-12 * np.linalg.norm(M) ** 3:  # relative: P is only defined up to scale
         raise CalibrationError("projection matrix is singular (its left 3x3 block has rank < 3)")
     if np.linalg.det(M) < 0:
         P = -P
@@ -249,7 +251,7 @@ def read_toml(path: Path) -> list[Camera]:
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise CalibrationError(f"{path}: not a readable TOML file ({exc})") from None
     cams = []
     for key, sec in data.items():
@@ -303,6 +305,7 @@ def write_toml(cameras: list[Camera], path: Path) -> None:
             "",
         ]
     lines += ["[metadata]", "adjusted = false", "error = 0.0", ""]
+    Path(path).parent.mkdir(parents=True, exist_ok=True)  # as the other writers create their folder
     Path(path).write_text("\n".join(lines))
 
 

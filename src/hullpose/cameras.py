@@ -40,6 +40,8 @@ def check_rotation(R: np.ndarray, what: str = "R") -> np.ndarray:
     R = np.asarray(R, dtype=float)
     if R.shape != (3, 3):
         raise CalibrationError(f"{what} must be a 3x3 rotation matrix, got shape {R.shape}")
+    if not np.all(np.isfinite(R)):
+        raise CalibrationError(f"{what} is not a rotation matrix (it has non-finite entries)")
     err = np.abs(R @ R.T - np.eye(3)).max()
     if err > 1e-4 or np.linalg.det(R) < 0:
         raise CalibrationError(
@@ -80,15 +82,20 @@ class Camera:
         self.K = np.asarray(self.K, dtype=float)
         if self.K.shape != (3, 3):
             raise CalibrationError(f"camera {self.name}: K must be 3x3, got shape {self.K.shape}")
-        if self.K[0, 0] <= 0 or self.K[1, 1] <= 0 or abs(self.K[2, 2] - 1) > 1e-9:
+        if not np.all(np.isfinite(self.K)) or not (self.K[0, 0] > 0 and self.K[1, 1] > 0) or abs(self.K[2, 2] - 1) > 1e-9:
             raise CalibrationError(f"camera {self.name}: K is not an intrinsic matrix (fx, fy > 0, K[2,2] = 1)")
         self.dist = _as_dist(self.dist)
         self.R = check_rotation(self.R, f"camera {self.name}: R")
         self.t = np.asarray(self.t, dtype=float).ravel()
         if self.t.shape != (3,):
             raise CalibrationError(f"camera {self.name}: t must have 3 values, got {self.t.size}")
+        if not np.all(np.isfinite(self.t)) or not np.all(np.isfinite(self.dist)):
+            raise CalibrationError(f"camera {self.name}: t and the distortion must be finite")
         if self.size is not None:
-            w, h = (int(round(float(v))) for v in self.size)
+            try:
+                w, h = (int(round(float(v))) for v in self.size)
+            except (TypeError, ValueError):
+                raise CalibrationError(f"camera {self.name}: image size must be (width, height), got {self.size!r}") from None
             if w <= 0 or h <= 0:
                 raise CalibrationError(f"camera {self.name}: image size must be positive, got {self.size}")
             self.size = (w, h)
