@@ -1,0 +1,66 @@
+"""Accuracy metrics with hand-computed answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hullpose.evaluation import evaluate_arrays, evaluate_files
+from hullpose.keypoints import INDEX, KEYPOINT_NAMES, MIRROR, read_keypoints, write_keypoints
+
+
+def _gt(frames=2):
+    rng = np.random.default_rng(0)
+    return rng.normal(size=(frames, 18, 3))
+
+
+def test_perfect_prediction_scores_zero_error_full_pck():
+    gt = _gt()
+    pred = np.concatenate([gt, np.ones((*gt.shape[:2], 1))], axis=-1)
+    ev = evaluate_arrays(pred, gt)
+    assert ev.mpjpe_mm == pytest.approx(0.0)
+    assert ev.pck50 == 1.0 and ev.presence == 1.0 and ev.swapped == 0.0
+
+
+def test_known_offsets_give_known_mpjpe_and_pck():
+    gt = _gt(1)
+    pred = np.concatenate([gt, np.ones((1, 18, 1))], axis=-1)
+    pred[0, :9, 0] += 0.030  # 30 mm
+    pred[0, 9:, 0] += 0.080  # 80 mm
+    ev = evaluate_arrays(pred, gt)
+    assert ev.mpjpe_mm == pytest.approx(55.0)
+    assert ev.pck50 == pytest.approx(0.5)
+    assert ev.pck100 == pytest.approx(1.0)
+
+
+def test_missing_keypoints_count_against_pck_and_presence_not_mpjpe():
+    gt = _gt(1)
+    pred = np.concatenate([gt, np.ones((1, 18, 1))], axis=-1)
+    pred[0, 0] = [np.nan, np.nan, np.nan, 0.0]
+    ev = evaluate_arrays(pred, gt)
+    assert ev.presence == pytest.approx(17 / 18)
+    assert ev.pck50 == pytest.approx(17 / 18)
+    assert ev.mpjpe_mm == pytest.approx(0.0)
+    assert np.isnan(ev.per_keypoint_mm["head"])
+
+
+def test_mirrored_sides_are_detected_as_swapped():
+    gt = _gt(3) * 0.3
+    gt[..., 0] += np.where(np.array([n.startswith("left_") for n in KEYPOINT_NAMES]), -0.5, 0.0)[None, :]
+    pred = np.concatenate([gt, np.ones((3, 18, 1))], axis=-1)
+    pred[1] = pred[1, list(MIRROR)]
+    ev = evaluate_arrays(pred, gt)
+    assert ev.swapped == pytest.approx(1 / 3)
+
+
+def test_files_round_trip_and_evaluate(tmp_path):
+    gt = _gt(2)
+    pred = np.concatenate([gt + 0.01, np.ones((2, 18, 1))], axis=-1)
+    pred[1, INDEX["head"], 3] = 0
+    write_keypoints(tmp_path / "r.json", [4, 5], pred, fps=30.0)
+    write_keypoints(tmp_path / "g.json", [5, 4, 9], np.concatenate([gt[[1, 0, 0]], np.ones((3, 18, 1))], axis=-1))
+    frames, kp, header = read_keypoints(tmp_path / "r.json")
+    assert frames == [4, 5] and header["fps"] == 30.0 and kp[1, INDEX["head"], 3] == 0
+    ev = evaluate_files(tmp_path / "r.json", tmp_path / "g.json")
+    assert ev.frames == 2
+    assert ev.mpjpe_mm == pytest.approx(10 * np.sqrt(3), rel=1e-3)

@@ -1,0 +1,118 @@
+"""Skeleton graph construction and the cleaning rules 1-3 on voxel curves with known answers."""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from hullpose import thin
+from hullpose.graph import build_graph, skeleton_components
+from hullpose.simplify import break_loops, keep_largest_component, merge_close_junctions, normalise_orientation, prune_short_branches, simplify
+
+
+def _draw(shape, *segments):
+    vol = np.zeros(shape, bool)
+    for a, b in segments:
+        a, b = np.array(a, float), np.array(b, float)
+        n = int(np.abs(b - a).max()) + 1
+        for t in np.linspace(0, 1, n):
+            vol[tuple(np.rint(a + t * (b - a)).astype(int))] = True
+    return thin(vol)  # drawn corners have simple points a thinned skeleton never keeps
+
+
+def test_straight_line_is_one_edge_between_two_ends():
+    sg = build_graph(_draw((30, 5, 5), ((2, 2, 2), (26, 2, 2))))
+    g = sg.graph
+    assert sorted(d["kind"] for _, d in g.nodes(data=True)) == ["end", "end"]
+    (u, v, d), = g.edges(data=True)
+    assert d["length"] == pytest.approx(24.0)
+    assert len(d["path"]) == 25
+
+
+def test_diagonal_line_length_counts_euclidean_steps():
+    sg = build_graph(_draw((20, 20, 20), ((1, 1, 1), (11, 11, 11))))
+    (_, _, d), = sg.graph.edges(data=True)
+    assert d["length"] == pytest.approx(10 * np.sqrt(3))
+
+
+def test_t_shape_has_one_junction_and_three_branches():
+    vol = _draw((40, 40, 5), ((5, 20, 2), (35, 20, 2)), ((20, 20, 2), (20, 35, 2)))
+    sg = build_graph(vol)
+    assert len(sg.ends()) == 3
+    assert len(sg.junctions()) == 1
+    lengths = sorted(d["length"] for _, _, d in sg.graph.edges(data=True))
+    assert lengths == pytest.approx([15, 15, 15], abs=1.5)  # the junction voxel may sit one off centre
+    assert sum(lengths) == pytest.approx(45, abs=1.5)
+
+
+def test_closed_ring_is_a_self_loop():
+    vol = _draw((20, 20, 3), ((2, 2, 1), (12, 2, 1)), ((12, 2, 1), (12, 12, 1)), ((12, 12, 1), (2, 12, 1)), ((2, 12, 1), (2, 2, 1)))
+    sg = build_graph(vol)
+    assert sg.graph.number_of_nodes() == 1
+    (u, v, d), = sg.graph.edges(data=True)
+    assert u == v and 34 <= d["length"] <= 40  # corners cut diagonally by the thinning
+
+
+def test_prune_removes_short_spur_and_dissolves_its_junction():
+    vol = _draw((60, 20, 5), ((5, 10, 2), (55, 10, 2)), ((30, 10, 2), (30, 14, 2)))
+    sg = build_graph(vol)
+    normalise_orientation(sg)
+    assert len(sg.ends()) == 3
+    assert prune_short_branches(sg, 8.0) == 1
+    assert len(sg.ends()) == 2 and sg.graph.number_of_edges() == 1
+    (_, _, d), = sg.graph.edges(data=True)
+    assert d["length"] == pytest.approx(50.0, abs=1.5)  # the thinned junction leaves a small kink
+
+
+def test_prune_keeps_long_branches():
+    vol = _draw((60, 40, 5), ((5, 10, 2), (55, 10, 2)), ((30, 10, 2), (30, 35, 2)))
+    sg = build_graph(vol)
+    normalise_orientation(sg)
+    assert prune_short_branches(sg, 8.0) == 0
+    assert len(sg.ends()) == 3
+
+
+def test_merge_close_junctions_into_one_node():
+    # two branches leave a trunk 4 voxels apart: two junctions, merged into one of degree 4
+    vol = _draw((60, 40, 5), ((5, 20, 2), (55, 20, 2)), ((28, 20, 2), (28, 35, 2)), ((32, 20, 2), (32, 5, 2)))
+    sg = build_graph(vol)
+    normalise_orientation(sg)
+    assert len(sg.junctions()) == 2
+    assert merge_close_junctions(sg, 8.0) == 1
+    assert len(sg.junctions()) == 1
+    assert sg.graph.degree(sg.junctions()[0]) == 4
+
+
+def test_break_loops_leaves_a_tree_with_the_same_reach():
+    ring = [((10, 10, 2), (30, 10, 2)), ((30, 10, 2), (30, 30, 2)), ((30, 30, 2), (10, 30, 2)), ((10, 30, 2), (10, 10, 2))]
+    tail = [((30, 20, 2), (55, 20, 2))]
+    sg = build_graph(_draw((60, 40, 5), *ring, *tail))
+    normalise_orientation(sg)
+    assert len(nx.cycle_basis(nx.Graph(sg.graph))) + sum(1 for u, v in sg.graph.edges() if u == v) >= 1
+    assert break_loops(sg) >= 1
+    assert nx.is_forest(nx.Graph(sg.graph)) and not any(u == v for u, v in sg.graph.edges())
+    assert nx.is_connected(sg.graph)
+
+
+def test_self_loop_becomes_a_new_end_point():
+    ring = [((10, 10, 2), (30, 10, 2)), ((30, 10, 2), (30, 30, 2)), ((30, 30, 2), (10, 30, 2)), ((10, 30, 2), (10, 10, 2))]
+    sg = build_graph(_draw((60, 40, 5), *ring, ((30, 20, 2), (55, 20, 2))))
+    normalise_orientation(sg)
+    simplify(sg, prune_length=2.0, merge_length=2.0)
+    assert len(sg.ends()) == 2  # the tail's end and the cut loop's far point
+    assert nx.is_tree(nx.Graph(sg.graph))
+
+
+def test_keep_largest_component_drops_debris():
+    vol = _draw((60, 20, 5), ((5, 10, 2), (55, 10, 2)))
+    vol[2, 2, 2] = vol[2, 3, 2] = True
+    assert skeleton_components(vol) == 2
+    sg = build_graph(vol)
+    assert keep_largest_component(sg) == 1
+    assert len(sg.ends()) == 2 and sg.graph.number_of_edges() == 1
+
+
+def test_empty_skeleton_gives_empty_graph():
+    sg = build_graph(np.zeros((5, 5, 5), bool))
+    assert sg.graph.number_of_nodes() == 0 and len(sg.points) == 0

@@ -1,0 +1,75 @@
+"""Registration of the 18-keypoint model on synthetic captures with known keypoints."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hullpose import synthetic
+from hullpose.capture import open_capture
+from hullpose.evaluation import evaluate_arrays
+from hullpose.keypoints import INDEX, KEYPOINT_NAMES, read_keypoints
+from hullpose.pipeline import PipelineOptions, Reconstructor
+from hullpose.registration import _sphere_fit, register, surface_voxels
+from hullpose.volume import Volume
+
+
+@pytest.fixture(scope="module")
+def raise_arms(tmp_path_factory):
+    path = synthetic.write_capture(tmp_path_factory.mktemp("reg") / "raise_arms", motion="raise_arms", frames=4, cameras=8, size=(640, 480), rgb=False, seed=3)
+    cap = open_capture(path)
+    rec = Reconstructor(cap, PipelineOptions(grid_height=128))
+    results = [rec.keypoints(f) for f in cap.frames]
+    _, gt, _ = read_keypoints(path / "gt" / "keypoints3d.json")
+    return results, gt
+
+
+def test_every_keypoint_is_found_with_a_confidence(raise_arms):
+    results, _ = raise_arms
+    for r in results:
+        assert r.status == "ok", r.reason
+        assert r.keypoints.shape == (18, 4)
+        assert np.all((r.keypoints[:, 3] > 0) & (r.keypoints[:, 3] <= 1))
+
+
+def test_head_trunk_and_legs_are_accurate(raise_arms):
+    results, gt = raise_arms
+    ev = evaluate_arrays(np.stack([r.keypoints for r in results]), gt)
+    for name in ("head", "pelvis", "left_knee", "right_knee", "left_ankle", "right_ankle", "left_foot", "right_foot", "left_hip", "right_hip"):
+        assert ev.per_keypoint_mm[name] < 60, (name, ev.per_keypoint_mm[name])
+    assert ev.swapped == 0.0
+    assert ev.mpjpe_mm < 150
+
+
+def test_left_and_right_are_the_persons_own(raise_arms):
+    results, gt = raise_arms
+    # the generator's person faces +y, so their left is -x
+    for r, g in zip(results, gt):
+        for side in ("hip", "knee", "ankle", "foot"):
+            left, right = r.keypoints[INDEX[f"left_{side}"], 0], r.keypoints[INDEX[f"right_{side}"], 0]
+            assert left < right, side
+        assert g[INDEX["left_hip"], 0] < g[INDEX["right_hip"], 0]
+
+
+def test_sphere_fit_recovers_a_sphere():
+    rng = np.random.default_rng(1)
+    d = rng.normal(size=(500, 3))
+    pts = np.array([1.0, -2.0, 3.0]) + 4.0 * d / np.linalg.norm(d, axis=1, keepdims=True)
+    c, r, res = _sphere_fit(pts)
+    assert np.allclose(c, [1, -2, 3], atol=1e-6) and r == pytest.approx(4.0) and res < 1e-6
+
+
+def test_surface_voxels_of_a_cube_are_its_shell():
+    occ = np.zeros((7, 7, 7), bool)
+    occ[1:6, 1:6, 1:6] = True
+    assert len(surface_voxels(occ)) == 5**3 - 3**3
+
+
+def test_empty_skeleton_gives_no_keypoints_and_a_reason():
+    occ = np.zeros((10, 10, 10), bool)
+    vol = Volume(occ, np.zeros(3), 0.01)
+    hull = Volume(occ.copy(), np.zeros(3), 0.01)
+    hull.occupancy[4:6, 4:6, 4:6] = True
+    reg = register(vol, hull)
+    assert np.all(reg.keypoints[:, 3] == 0) and reg.reason
+    assert len(KEYPOINT_NAMES) == reg.keypoints.shape[0]
