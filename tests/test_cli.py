@@ -211,7 +211,7 @@ def test_skeleton_writes_points(capture, tmp_path):
 
 
 # --- run ------------------------------------------------------------------------------------------------------------
-def _expected_run_code(log: list[dict]) -> set[int]:
+def _expected_codes() -> set[int]:  # 3 until the registration stage exists
     if cli._stage_module_exists("hullpose.registration"):
         return {EXIT_OK, EXIT_FRAMES_FAILED}
     return {EXIT_STAGE_MISSING}
@@ -223,7 +223,7 @@ def test_run_writes_log_and_keypoints(capture, tmp_path, capsys):
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert [r["frame"] for r in log] == [0, 1, 2]
     assert all({"frame", "stage", "status", "reason", "timings_ms"} <= set(r) for r in log)
-    assert rc in _expected_run_code(log)
+    assert rc in _expected_codes()
     doc = json.loads((out / "keypoints3d.json").read_text())
     assert doc["keypoints"] == list(KEYPOINT_NAMES)
     assert [f["frame"] for f in doc["frames"]] == [0, 1, 2]
@@ -247,6 +247,16 @@ def test_run_frame_selection(capture, tmp_path, spec, frames):
 def test_run_bad_frame_selection(capture, tmp_path, spec, capsys):
     assert main(["run", str(capture), "-o", str(tmp_path / "o"), "--frames", spec, *GRID]) == EXIT_USAGE
     assert len(error_lines(capsys.readouterr().err)) == 1
+
+
+def test_demo(tmp_path, capsys):
+    rc = main(["demo", str(tmp_path / "demo"), *GRID])
+    out = capsys.readouterr().out
+    assert rc in _expected_codes()
+    assert "frames: 20" in out and "stages: silhouettes ok" in out
+    assert "MPJPE" in out
+    assert (tmp_path / "demo" / "capture" / "gt" / "keypoints3d.json").is_file()
+    assert len((tmp_path / "demo" / "result" / "log.jsonl").read_text().splitlines()) == 20
 
 
 def test_exit_codes():

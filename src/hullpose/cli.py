@@ -375,29 +375,6 @@ def _missing_stage_message(results: Sequence[FrameResult]) -> str:
     return f"no frame could be finished: {reason}; the stages before it ran, keypoints3d.json holds no keypoints"
 
 
-def mpjpe(pred_path: Path, gt_path: Path) -> tuple[float, float, int] | None:
-    """MPJPE and PCK@50 mm of a result against ground truth (definitions of KEYPOINTS.md), and how many keypoints.
-
-    Only keypoints found (confidence > 0) in frames present in both files count; None if there are none.
-    Distances in the files' units (the ground truth is in metres).
-    """
-    from hullpose.keypoints import read_keypoints
-
-    pf, pk, _ = read_keypoints(pred_path)
-    gf, gk, _ = read_keypoints(gt_path)
-    gt_index = {f: i for i, f in enumerate(gf)}
-    rows = [(i, gt_index[f]) for i, f in enumerate(pf) if f in gt_index]
-    if not rows:
-        return None
-    p = pk[[i for i, _ in rows]]
-    g = gk[[j for _, j in rows]]
-    found = (p[..., 3] > 0) & (g[..., 3] > 0)
-    if not found.any():
-        return None
-    d = np.linalg.norm(p[..., :3] - g[..., :3], axis=-1)[found]
-    return float(d.mean()), float((d <= 0.050).mean()), int(found.sum())
-
-
 def _stage_line(console: Console) -> list[tuple[str, str]]:
     missing = missing_stages()
     names = {s for s, _ in missing}
@@ -434,14 +411,18 @@ def cmd_demo(args, console: Console) -> int:
     gt = cap_dir / "gt" / "keypoints3d.json"
     if not gt.is_file():
         console.print("MPJPE: no ground truth")
-    elif any(r.keypoints is not None for r in results):
-        m = mpjpe(res_dir / "keypoints3d.json", gt)
-        if m is None:
-            console.print("MPJPE: no keypoint found in any frame")
-        else:
-            console.print(f"MPJPE: {m[0] * 1000:.1f} mm, PCK@50mm {m[1] * 100:.1f} % over {m[2]} keypoints")
-    else:
+    elif not _stage_module_exists("hullpose.evaluation"):
+        console.print("MPJPE: not available, hullpose.evaluation is not implemented yet")
+    elif not any(r.keypoints is not None for r in results):
         console.print("MPJPE: not available, no keypoints were made" + (" (a stage is missing)" if missing else ""))
+    else:
+        from hullpose.evaluation import evaluate_files
+
+        ev = evaluate_files(res_dir / "keypoints3d.json", gt)
+        console.print(
+            f"MPJPE {ev.mpjpe_mm:.1f} mm, PCK@50mm {100 * ev.pck50:.1f} %, PCK@100mm {100 * ev.pck100:.1f} %, "
+            f"found {100 * ev.presence:.1f} %, L/R swapped {100 * ev.swapped:.1f} % ({ev.frames} frames)"
+        )
     console.print(f"results: {res_dir / 'keypoints3d.json'}, {res_dir / 'log.jsonl'}", highlight=False)
     return exit_code(results)
 
