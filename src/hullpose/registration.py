@@ -73,6 +73,7 @@ class Registration:
     notes: list[str] = field(default_factory=list)
     graph: SkeletonGraph | None = None
     ends: dict[str, object] = field(default_factory=dict)
+    stature: float = float("nan")  # estimated standing height, world units
 
 
 class _Tree:
@@ -112,6 +113,7 @@ def _resample(points: np.ndarray, step: float = 1.0, smooth: float = 0.0) -> tup
     res = np.stack([np.interp(s, arc, points[:, i]) for i in range(3)], axis=1)
     if smooth > 0 and n > 3:
         res = gaussian_filter1d(res, smooth / step, axis=0, mode="nearest")
+        s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(res, axis=0), axis=1))])
     return res, s
 
 
@@ -237,12 +239,14 @@ def register(
         notes.append(f"{extra} extra end point(s) ignored")
     _keep_subtree(sg, tree, [head, *feet, *hands])
 
-    stature = (tree.dist(head, feet[0]) + tree.dist(head, feet[1])) / 2 / 1.0
-    # the skeleton's head end is near the head's centre and its foot end near the toes: head-to-foot
-    # path ~ stature minus the head radius and ankle height, plus the foot's length
-    stature = stature / (1 - HEAD_RADIUS - ANKLE_HEIGHT + 0.7 * FOOT_LENGTH)
-    H = stature
     smooth = params.smooth_voxels * scale
+    # stature from the head-to-foot paths, measured on the smoothed curves (a raw 26-connected voxel path
+    # is longer than the curve it digitises). The skeleton's head end is near the head's centre and its
+    # foot end near the toes: the path covers the stature less the head's radius and the ankle's height,
+    # plus most of the foot's length.
+    path_len = [_resample(sg.path_points(tree.path(head, f)), 1.0, smooth)[1][-1] for f in feet]
+    stature = float(np.mean(path_len)) / (1 - HEAD_RADIUS - ANKLE_HEIGHT + 0.7 * FOOT_LENGTH)
+    H = stature
 
     # hull points (subsampled) assigned to their nearest skeleton voxel of the tree, for part centroids
     keep_vox = sorted({v for _, _, d in g.edges(data=True) for v in d["path"]})
@@ -294,7 +298,8 @@ def register(
         conf[INDEX["neck"]] = 0.5
     # head: the centroid of the hull above the skull base (a little above the neck's middle)
     skull = neck_s - 0.025 * H / 1.0
-    sel = np.asarray(trunk_vox)[trunk_arc_raw <= max(skull, 1.0)]
+    skull_raw = skull * trunk_arc_raw[-1] / max(trunk_arc[-1], 1e-9)
+    sel = np.asarray(trunk_vox)[trunk_arc_raw <= max(skull_raw, 1.0)]
     m = np.isin(owner, sel)
     if m.sum() >= 5:
         pos[INDEX["head"]] = sub[m].mean(axis=0)
@@ -339,7 +344,8 @@ def register(
         """(left, right) limb order from the lateral position of their root joints."""
         if len(limbs) < 2:
             return limbs, [None]
-        x = [((l["root"] if l["root"] is not None else l["raw"][0]) - ref) @ right for l in limbs]
+        # the branch as a whole: a proximal joint extrapolated from a crooked limb can cross the midline
+        x = [(l["raw"].mean(axis=0) - ref) @ right for l in limbs]
         return (limbs if x[0] < x[1] else limbs[::-1]), x
 
     pelvis_ref = trunk[-1]
@@ -372,7 +378,7 @@ def register(
     kp[ok, 3] = conf[ok]
     missing = [KEYPOINT_NAMES[i] for i in np.flatnonzero(~ok)]
     reason = f"not found: {', '.join(missing)}" if missing else ""
-    return Registration(kp, reason, notes, sg, {"head": head, "feet": feet, "hands": hands, "pelvis": pelvis_node})
+    return Registration(kp, reason, notes, sg, {"head": head, "feet": feet, "hands": hands, "pelvis": pelvis_node}, H * hull.voxel_size)
 
 
 def _keep_subtree(sg: SkeletonGraph, tree: "_Tree", ends: list) -> None:
@@ -399,6 +405,7 @@ def _limb(vox, raw, centroid_near, smooth, H, params: RegistrationParams, *, dis
     p_raw, a_raw = raw(vox)
     pts, arc = _resample(p_raw, 1.0, smooth)
     L = arc[-1]
+    to_raw = a_raw[-1] / max(L, 1e-9)  # smoothed arc length -> raw voxel-path arc length
     out = {"raw": pts, "root": None, "mid1": None, "mid2": None, "end": None}
     if L < 0.1 * H:
         for k in ("root", "mid1", "mid2", "end"):
@@ -415,13 +422,13 @@ def _limb(vox, raw, centroid_near, smooth, H, params: RegistrationParams, *, dis
         else:
             s_ank = L - 0.6 * FOOT_LENGTH * H
             out["mid2"], out["mid2_conf"] = _at(pts, arc, s_ank), 0.6
-        c = centroid_near(vox, a_raw, s_ank + 0.01 * H)
+        c = centroid_near(vox, a_raw, (s_ank + 0.01 * H) * to_raw)
         out["end"], out["end_conf"] = (c, 0.9) if c is not None else (pts[-1], 0.5)
         s_dist = s_ank
     else:
         # hand: centroid of the hull past the wrist (a hand's length from the end, less the tip's retreat)
         s_wr = L - 0.8 * HAND * H
-        c = centroid_near(vox, a_raw, s_wr)
+        c = centroid_near(vox, a_raw, s_wr * to_raw)
         out["end"], out["end_conf"] = (c, 0.9) if c is not None else (pts[-1], 0.5)
         out["mid2"], out["mid2_conf"] = _at(pts, arc, s_wr), 0.6  # wrist (not a model keypoint)
         s_dist = s_wr
@@ -434,7 +441,8 @@ def _limb(vox, raw, centroid_near, smooth, H, params: RegistrationParams, *, dis
         s_mid = max(expect, 0.0)
         out["mid1"], out["mid1_conf"] = _at(pts, arc, s_mid), 0.6
     # proximal joint (hip / shoulder): along the proximal segment's axis from the middle joint
-    prox = pts[(arc <= s_mid) & (arc >= s_mid - 0.7 * seg_prox * H)]
+    # fit over the half next to the middle joint: nearer the trunk the branch bends into the torso's medial axis
+    prox = pts[(arc <= s_mid) & (arc >= s_mid - 0.5 * seg_prox * H)]
     if len(prox) >= 3:
         d = _axis(prox[::-1])  # pointing from the middle joint towards the trunk
         out["root"], out["root_conf"] = out["mid1"] + d * seg_prox * H, 0.7
