@@ -263,7 +263,7 @@ def test_exit_codes():
     ok = FrameResult(0, "ok", stage="done")
     partial = FrameResult(1, "partial", stage="done")
     bad = FrameResult(2, "failed", "the visual hull is empty", "hull")
-    missing = FrameResult(3, "failed", "stage 'registration' is not implemented yet (hullpose.registration)", "registration")
+    missing = FrameResult(3, "failed", "stage 'registration' is not implemented yet (hullpose.registration)", "registration", missing_stage="registration")
     assert exit_code([ok, partial]) == EXIT_OK
     assert exit_code([ok, bad]) == EXIT_FRAMES_FAILED
     assert exit_code([bad]) == EXIT_FRAMES_FAILED

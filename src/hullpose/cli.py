@@ -134,10 +134,10 @@ def missing_stages() -> list[tuple[str, str]]:
 def _missing_stage(res: FrameResult) -> str | None:
     """The stage a failed frame stopped at because it is not implemented, else None.
 
-    The pipeline reports an unimplemented stage as ``stage '<name>' is not implemented yet (<module>)``.
+    The pipeline marks it in :attr:`FrameResult.missing_stage`.
     """
-    if res.status == "failed" and "not implemented" in res.reason:
-        return res.stage or "?"
+    if res.status == "failed" and res.missing_stage:
+        return res.missing_stage
     return None
 
 

@@ -65,6 +65,7 @@ class FrameResult:
     reason: str = ""
     stage: str = ""
     keypoints: np.ndarray | None = None  # (18, 4): x, y, z, confidence
+    missing_stage: str = ""  # the stage this frame stopped at because its module is not there yet
     timings: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -73,6 +74,7 @@ class FrameResult:
             "frame": self.frame,
             "stage": self.stage,
             "status": self.status,
+            "missing_stage": self.missing_stage or None,
             "reason": self.reason,
             "notes": self.notes,
             "timings_ms": {k: round(v * 1000, 2) for k, v in self.timings.items()},
@@ -172,8 +174,11 @@ class Reconstructor:
             res.status = "ok" if np.all(reg.keypoints[:, 3] > 0) else "partial"
             res.reason = reg.reason
             res.stage = "done"
-        except ImportError as exc:
+        except ModuleNotFoundError as exc:
+            if not (exc.name or "").startswith("hullpose."):
+                raise  # a missing third-party package is an installation problem, not a missing stage
             res.stage, res.reason = stage, f"stage '{stage}' is not implemented yet ({exc.name})"
+            res.missing_stage = stage
         except HullposeError as exc:
             res.stage, res.reason = stage, str(exc)
         res.timings["total"] = sum(v for k, v in res.timings.items() if k != "total")
