@@ -317,3 +317,18 @@ def test_exports_reject_bad_input(tmp_path):
         write_ply_mesh(tmp_path / "x.ply", TETRA_V, TETRA_F + 1)
     with pytest.raises(ValueError, match="finite"):
         write_obj(tmp_path / "x.obj", np.full((3, 3), np.nan), [[0, 1, 2]])
+
+
+def test_eval_prints_the_accuracy_table(capture, tmp_path, capsys):
+    out = tmp_path / "res"
+    main(["run", str(capture), "-o", str(out), *GRID])
+    capsys.readouterr()
+    assert main(["eval", str(out), str(capture)]) == EXIT_OK
+    text = capsys.readouterr().out
+    assert "MPJPE" in text and "PCK@50" in text
+    assert all(name in text for name in KEYPOINT_NAMES)
+
+
+def test_eval_of_a_missing_file_is_one_error_line(capture, tmp_path, capsys):
+    assert main(["eval", str(tmp_path / "nothing.json"), str(capture)]) == EXIT_USAGE
+    assert len(error_lines(capsys.readouterr().err)) == 1

@@ -297,6 +297,15 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--frame", type=int, required=True, metavar="N", help="frame index")
     k.add_argument("-o", "--out", type=Path, required=True, metavar="FILE", help="output file: .ply or .npz")
     _add_hull_options(k, thinning=True)
+
+    e = add(
+        "eval", "compare a result with ground truth: MPJPE, PCK, presence, side swaps",
+        "Evaluate OUT/keypoints3d.json (or any keypoints3d.json) against a ground-truth file on their common frames: "
+        "MPJPE (mm, over the keypoints found), PCK@50 and @100 mm and presence (missing keypoints count as wrong), "
+        "the share of frames with left/right swapped, and the error of each keypoint.",
+    )  # fmt: skip
+    e.add_argument("result", type=Path, metavar="RESULT", help="a result folder (holding keypoints3d.json) or file")
+    e.add_argument("ground_truth", type=Path, metavar="GT", help="a capture folder (gt/keypoints3d.json inside) or a ground-truth file")
     return parser
 
 
@@ -538,6 +547,17 @@ def cmd_skeleton(args, console: Console) -> int:
     return EXIT_OK
 
 
+def cmd_eval(args, console: Console) -> int:
+    from hullpose.evaluation import evaluate_files
+
+    result = args.result / "keypoints3d.json" if args.result.is_dir() else args.result
+    gt = args.ground_truth
+    if gt.is_dir():
+        gt = gt / "gt" / "keypoints3d.json" if (gt / "gt" / "keypoints3d.json").exists() else gt / "keypoints3d.json"
+    console.print(evaluate_files(result, gt).table(), highlight=False)
+    return EXIT_OK
+
+
 # --- entry point ------------------------------------------------------------------------------------------------
 def _error(err: Console, message: str) -> None:
     err.print(f"hullpose: error: {_one_line(message)}", markup=False, highlight=False, soft_wrap=True)
@@ -561,6 +581,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "synth": lambda: cmd_synth(args, console),
         "hull": lambda: cmd_hull(args, console),
         "skeleton": lambda: cmd_skeleton(args, console),
+        "eval": lambda: cmd_eval(args, console),
     }
     try:
         return commands[args.command]()
