@@ -1,7 +1,7 @@
 """Shared fixtures and geometric helpers of the foundation / visual-hull tests.
 
 Everything is small (a few frames, a few cameras, small images) so the whole set stays fast on two cores.
-Helpers are exposed as fixtures (tests do not import ``conftest``).
+Helpers are exposed as fixtures; the session capture's constants are imported from here by ``test_capture``.
 """
 
 from __future__ import annotations
@@ -34,6 +34,23 @@ def _sphere_masks(cameras, centre, radius: float) -> list[np.ndarray]:
         along = d @ v
         dist2 = v @ v - along**2
         out.append(((dist2 <= radius * radius) & (along > 0)).reshape(h, w))
+    return out
+
+
+def _box_masks(cameras, lo, hi) -> list[np.ndarray]:
+    """Exact silhouettes of an axis-aligned box ``[lo, hi]`` by the slab test on each pixel-centre ray."""
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    out = []
+    for cam in cameras:
+        w, h = cam.size
+        uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+        d = cam.backproject(np.stack([uu.ravel(), vv.ravel()], 1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0 = (lo - cam.center) / d
+            t1 = (hi - cam.center) / d
+        near = np.nanmax(np.minimum(t0, t1), axis=1)
+        far = np.nanmin(np.maximum(t0, t1), axis=1)
+        out.append(((near <= far) & (far > 0)).reshape(h, w))
     return out
 
 
@@ -80,6 +97,11 @@ def _orbit_cameras(
 @pytest.fixture(scope="session")
 def sphere_masks():
     return _sphere_masks
+
+
+@pytest.fixture(scope="session")
+def box_masks():
+    return _box_masks
 
 
 @pytest.fixture(scope="session")

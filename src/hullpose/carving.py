@@ -126,9 +126,26 @@ def carve(
     if block <= 1:
         return _carve_centres(tx, ty, tz, intr, dist, has_dist, stack, offsets, crop_sizes, sizes, allowed_misses)
     block_radius = float(voxel_size) * block * np.sqrt(3) / 2
+    r_safe = np.array([_monotonic_radius(c.dist) if c.has_distortion else np.inf for c in cameras])
     return _carve_blocks(
-        tx, ty, tz, intr, dist, has_dist, stack, integral, offsets, crop_sizes, sizes, allowed_misses, block, block_radius
+        tx, ty, tz, intr, dist, has_dist, r_safe, stack, integral, offsets, crop_sizes, sizes, allowed_misses, block,
+        block_radius,
     )
+
+
+def _monotonic_radius(dist: np.ndarray, r_max: float = 4.0, n: int = 4000) -> float:
+    """Normalised radius up to which the radial distortion ``r -> r * radial(r^2)`` is increasing.
+
+    Inside it the distortion maps a square of the normalised image plane onto a region bounded by the image
+    of the square's border, so the border's samples bound the region; beyond it (a fold) nothing is assumed.
+    """
+    k1, k2, _, _, k3, k4, k5, k6 = np.asarray(dist, float)
+    r = np.linspace(0.0, r_max, n)
+    r2 = r * r
+    den = 1 + r2 * (k4 + r2 * (k5 + r2 * k6))
+    rd = r * (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / np.where(den > 0, den, np.nan)
+    bad = ~(np.diff(rd) > 0) | ~np.isfinite(rd[1:])
+    return float(r[np.argmax(bad)] * 0.95) if bad.any() else r_max
 
 
 def _integral_images(stack: np.ndarray) -> np.ndarray:
@@ -154,6 +171,63 @@ def _pixel(xc0, xc1, xc2, intr, dist, has_dist, c):  # pragma: no cover - numba
     u = intr[c, 0] * x + intr[c, 1] * y + intr[c, 2]
     v = intr[c, 3] * y + intr[c, 4]
     return u, v
+
+
+@njit(cache=True)
+def _sphere_footprint(xc0, xc1, xc2, rho, intr, dist, has_dist, r_safe, c):  # pragma: no cover - numba
+    """Inclusive pixel rectangle holding the nearest pixel of every point of a ball, or ok = False.
+
+    The ball has centre ``xc`` (camera coordinates) and radius ``rho``. In the normalised image plane every
+    point of the ball lies within ``rho |xc| / (z (z - rho))`` of the centre's projection on each axis (the
+    bound grows off the optical axis, as the ball's image stretches radially). Without distortion that
+    square maps to pixels affinely; with distortion the square's border is sampled and the bounds widened
+    by 2 %, inside the radius where the distortion does not fold. ok is False when the ball reaches
+    behind the camera or beyond that radius.
+    """
+    zmin = xc2 - rho
+    if zmin <= 0:
+        return 0, 0, -1, -1, False
+    x = xc0 / xc2
+    y = xc1 / xc2
+    delta = rho * np.sqrt(xc0 * xc0 + xc1 * xc1 + xc2 * xc2) / (xc2 * zmin)
+    if not has_dist[c]:
+        u = intr[c, 0] * x + intr[c, 1] * y + intr[c, 2]
+        v = intr[c, 3] * y + intr[c, 4]
+        ru = (intr[c, 0] + abs(intr[c, 1])) * delta
+        rv = intr[c, 3] * delta
+        ulo, uhi, vlo, vhi = u - ru, u + ru, v - rv, v + rv
+    else:
+        ex = abs(x) + delta
+        ey = abs(y) + delta
+        if ex * ex + ey * ey > r_safe[c] * r_safe[c]:
+            return 0, 0, -1, -1, False
+        ulo, vlo = np.inf, np.inf
+        uhi, vhi = -np.inf, -np.inf
+        n = 8
+        for s in range(n):
+            a = -1.0 + 2.0 * s / n
+            for side in range(4):
+                if side == 0:
+                    px, py = x + a * delta, y - delta
+                elif side == 1:
+                    px, py = x + delta, y + a * delta
+                elif side == 2:
+                    px, py = x - a * delta, y + delta
+                else:
+                    px, py = x - delta, y - a * delta
+                u, v = _pixel(px, py, 1.0, intr, dist, has_dist, c)
+                ulo, uhi = min(ulo, u), max(uhi, u)
+                vlo, vhi = min(vlo, v), max(vhi, v)
+        pad = 0.02 * max(uhi - ulo, vhi - vlo)
+        ulo, uhi, vlo, vhi = ulo - pad, uhi + pad, vlo - pad, vhi + pad
+    # a point at pixel u has its nearest pixel at floor(u + 0.5); one more pixel against rounding
+    return (
+        int(np.floor(ulo + 0.5)) - 1,
+        int(np.floor(vlo + 0.5)) - 1,
+        int(np.floor(uhi + 0.5)) + 1,
+        int(np.floor(vhi + 0.5)) + 1,
+        True,
+    )
 
 
 @njit(cache=True, inline="always")
@@ -227,15 +301,19 @@ def _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_s
                     xc1 = tx[c, i, 1] + ty[c, j, 1] + tz[c, k, 1]
                     u, v = _pixel(xc0, xc1, xc2, intr, dist, has_dist, c)
                     r = max(intr[c, 0], intr[c, 3]) * radius / xc2 * 1.1 + 0.5  # 10 % slack for distortion
-                    u0 = max(int(np.floor(u - r + 0.5)), 0)
-                    v0 = max(int(np.floor(v - r + 0.5)), 0)
-                    u1 = min(int(np.floor(u + r + 0.5)), sizes[c, 0] - 1)
-                    v1 = min(int(np.floor(v + r + 0.5)), sizes[c, 1] - 1)
+                    fu0 = int(np.floor(u - r + 0.5))
+                    fv0 = int(np.floor(v - r + 0.5))
+                    fu1 = int(np.floor(u + r + 0.5))
+                    fv1 = int(np.floor(v + r + 0.5))
+                    u0, v0 = max(fu0, 0), max(fv0, 0)
+                    u1, v1 = min(fu1, sizes[c, 0] - 1), min(fv1, sizes[c, 1] - 1)
                     if u0 > u1 or v0 > v1:
                         continue  # footprint entirely outside the image: not seen
                     s = _rect_sum(integral, offsets, crop_sizes, c, u0, v0, u1, v1)
                     if s > 0:
                         hits += 1
+                    elif u0 != fu0 or v0 != fv0 or u1 != fu1 or v1 != fv1:
+                        continue  # partly outside the image and empty inside it: not (wholly) seen, not carved
                     else:
                         misses += 1
                         if misses > allowed_misses:
@@ -246,7 +324,8 @@ def _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_s
 
 @njit(cache=True, parallel=True)
 def _carve_blocks(
-    tx, ty, tz, intr, dist, has_dist, masks, integral, offsets, crop_sizes, sizes, allowed_misses, block, block_radius
+    tx, ty, tz, intr, dist, has_dist, r_safe, masks, integral, offsets, crop_sizes, sizes, allowed_misses, block,
+    block_radius,
 ):  # pragma: no cover
     """Centre carving, decided a block of ``block``³ voxels at a time where the block's footprint allows.
 
@@ -278,16 +357,10 @@ def _carve_blocks(
                 sy = ty[c, 1, a] - ty[c, 0, a] if ny > 1 else 0.0
                 sz = tz[c, 1, a] - tz[c, 0, a] if nz > 1 else 0.0
                 xc[a] = tx[c, 0, a] + sx * ci + ty[c, 0, a] + sy * cj + tz[c, 0, a] + sz * ck
-            depth_margin = block_radius
-            if xc[2] - depth_margin <= 0:
-                mixed = True  # block reaches behind the camera: decide per voxel
+            u0, v0, u1, v1, ok = _sphere_footprint(xc[0], xc[1], xc[2], block_radius, intr, dist, has_dist, r_safe, c)
+            if not ok:
+                mixed = True  # block reaches behind the camera or into a distortion fold: decide per voxel
                 continue
-            u, v = _pixel(xc[0], xc[1], xc[2], intr, dist, has_dist, c)
-            r = max(intr[c, 0], intr[c, 3]) * block_radius / (xc[2] - depth_margin) * 1.1 + 1.0
-            u0 = int(np.floor(u - r + 0.5))
-            v0 = int(np.floor(v - r + 0.5))
-            u1 = int(np.floor(u + r + 0.5))
-            v1 = int(np.floor(v + r + 0.5))
             inside_image = u0 >= 0 and v0 >= 0 and u1 < sizes[c, 0] and v1 < sizes[c, 1]
             if not inside_image:
                 mixed = True
