@@ -1,0 +1,197 @@
+"""Silhouettes: background subtraction on the generator's RGB and clean plates, cast shadows, gain changes,
+given-mask binarisation and morphological cleaning."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from hullpose import synthetic as syn
+from hullpose.silhouettes import SubtractionParams, binarize_mask, clean_silhouette, iou, subtract_background
+
+SIZE = (640, 480)  # at 320x240 a limb is a few pixels wide and the 1 px boundary erosion alone costs ~10 IoU points
+
+
+@pytest.fixture(scope="module")
+def rgb_scene():
+    """Two ring cameras (front and side) of a walking pose: RGB with sensor noise, clean plates, exact masks."""
+    cams = syn.ring_cameras(4, size=SIZE)[:2]
+    pose = syn.motion_pose("walk", 10, 30.0)
+    images = syn.render_rgb(cams, pose, seed=3, noise=2.0)
+    plates = syn.render_background(cams, seed=3, noise=2.0)
+    masks = syn.render_masks(cams, pose)
+    return images, plates, masks
+
+
+def test_subtraction_matches_the_generator_masks(rgb_scene):
+    for img, plate, mask in zip(*rgb_scene):
+        fg = subtract_background(img, plate)
+        assert fg.dtype == bool and fg.shape == mask.shape
+        assert iou(fg, mask) >= 0.9
+
+
+def test_subtraction_without_boundary_erosion_is_nearly_exact(rgb_scene):
+    """The generator's RGB has no mixed (anti-aliased) boundary pixels, so the 1 px boundary erosion meant
+    for real footage only removes true silhouette pixels; without it the subtraction is almost exact."""
+    params = SubtractionParams(boundary_erode=0)
+    for img, plate, mask in zip(*rgb_scene):
+        fg = subtract_background(img, plate, params)
+        assert iou(fg, mask) >= 0.98
+        # and the default erosion removes (nearly) only boundary pixels: it stays inside the mask
+        assert (subtract_background(img, plate) & ~mask).sum() <= 0.01 * mask.sum()
+
+
+def test_inputs_are_not_modified(rgb_scene):
+    img, plate = rgb_scene[0][0], rgb_scene[1][0]
+    a, b = img.copy(), plate.copy()
+    subtract_background(img, plate, SubtractionParams(blur_sigma=1.0))
+    np.testing.assert_array_equal(img, a)
+    np.testing.assert_array_equal(plate, b)
+
+
+def _background_patch(mask: np.ndarray, size: int = 60) -> tuple[slice, slice]:
+    """A square of background well away from the person (their mask dilated by 10 px)."""
+    away = ~cv2.dilate(mask.astype(np.uint8), np.ones((21, 21), np.uint8)).astype(bool)
+    h, w = mask.shape
+    for y in range(h - size, 0, -size // 2):  # low in the image: the floor, where shadows fall
+        for x in range(0, w - size, size // 2):
+            if away[y : y + size, x : x + size].all():
+                return slice(y, y + size), slice(x, x + size)
+    raise AssertionError("no free background patch")
+
+
+def test_cast_shadow_is_not_foreground(rgb_scene):
+    for img, plate, mask in zip(*rgb_scene):
+        sy, sx = _background_patch(mask)
+        shadowed = img.copy()
+        # a cast shadow: 40 % darker, same colour direction
+        shadowed[sy, sx] = np.round(shadowed[sy, sx].astype(float) * 0.6).astype(np.uint8)
+        fg = subtract_background(shadowed, plate)
+        assert not fg[sy, sx].any()
+        assert iou(fg, mask) >= 0.9
+    # and a soft-edged shadow touching the person's feet
+    img, plate, mask = rgb_scene[0][0], rgb_scene[1][0], rgb_scene[2][0]
+    ys, xs = np.nonzero(mask)
+    foot_y, cx = ys.max(), int(xs[ys >= ys.max() - 3].mean())
+    yy, xx = np.mgrid[: mask.shape[0], : mask.shape[1]]
+    blob = np.exp(-(((xx - cx) / 70.0) ** 2 + ((yy - foot_y) / 12.0) ** 2))
+    factor = 1.0 - 0.4 * blob * ~mask
+    shadowed = np.round(img.astype(float) * factor[..., None]).astype(np.uint8)
+    fg = subtract_background(shadowed, plate)
+    assert (fg & ~mask).sum() <= 0.01 * mask.sum()
+
+
+def test_coloured_object_is_foreground(rgb_scene):
+    """Negative control of the shadow test: the same patch recoloured (not just darkened) is foreground."""
+    img, plate, mask = rgb_scene[0][0], rgb_scene[1][0], rgb_scene[2][0]
+    sy, sx = _background_patch(mask)
+    painted = img.copy()
+    painted[sy, sx] = (30, 160, 40)
+    fg = subtract_background(painted, plate)
+    assert fg[sy, sx].mean() > 0.8
+
+
+@pytest.mark.parametrize("gain", [0.9, 1.1])
+def test_global_gain_change_creates_no_foreground(rgb_scene, gain):
+    for img, plate, mask in zip(*rgb_scene):
+        ref = subtract_background(img, plate)
+        brighter = np.clip(np.round(img.astype(float) * gain), 0, 255).astype(np.uint8)
+        fg = subtract_background(brighter, plate)
+        # nothing new appears away from the person (the reference itself may fill small gaps between limbs)
+        near = cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+        assert not (fg & ~ref & ~near).any()
+        assert iou(fg, ref) >= 0.97
+        assert iou(fg, mask) >= 0.9
+        empty = np.clip(np.round(plate.astype(float) * gain), 0, 255).astype(np.uint8)
+        assert not subtract_background(empty, plate).any()
+
+
+def test_identical_image_and_plate_give_nothing(rgb_scene):
+    plate = rgb_scene[1][0]
+    assert not subtract_background(plate, plate).any()
+
+
+def test_subtraction_rejects_bad_shapes():
+    a = np.zeros((10, 10, 3), np.uint8)
+    with pytest.raises(ValueError, match="must both be"):
+        subtract_background(a, np.zeros((10, 11, 3), np.uint8))
+    with pytest.raises(ValueError, match="must both be"):
+        subtract_background(a[..., 0], a[..., 0])
+
+
+# --- given masks ----------------------------------------------------------------------------------------------
+def test_binarize_mask():
+    m = np.array([[0, 127, 128, 255]], np.uint8)
+    np.testing.assert_array_equal(binarize_mask(m), [[False, False, True, True]])
+    np.testing.assert_array_equal(binarize_mask(m, threshold=0), [[False, True, True, True]])
+    rgb = np.zeros((1, 4, 3), np.uint8)
+    rgb[0, 2, 1] = 200  # any channel counts
+    np.testing.assert_array_equal(binarize_mask(rgb), [[False, False, True, False]])
+    b = np.array([[True, False]])
+    out = binarize_mask(b)
+    np.testing.assert_array_equal(out, b)
+    assert out is not b  # a copy: callers may modify it
+    assert binarize_mask(np.array([[0.0, 200.0]])).tolist() == [[False, True]]
+
+
+def test_iou():
+    a = np.zeros((4, 4), bool)
+    b = a.copy()
+    assert iou(a, b) == 1.0
+    a[:2] = True
+    b[1:3] = True
+    assert iou(a, b) == pytest.approx(4 / 12)
+
+
+def _square_with_noise():
+    fg = np.zeros((200, 200), bool)
+    fg[40:160, 50:150] = True  # the person
+    fg[5:8, 5:8] = True  # small blobs outside
+    fg[180:182, 100:103] = True
+    fg[90:92, 90:92] = False  # small holes inside
+    fg[60, 120] = False
+    fg[100:140, 60:100] = False  # a large hole (40x40 = 16 % of the area): a real gap, kept
+    return fg
+
+
+def test_clean_silhouette_removes_blobs_and_fills_small_holes():
+    fg = _square_with_noise()
+    plain = SubtractionParams(morph_radius=0, boundary_erode=0)
+    out = clean_silhouette(fg, plain)
+    assert not out[:20, :20].any() and not out[175:, :].any()  # blobs gone
+    assert out[90:92, 90:92].all() and out[60, 120]  # small holes filled
+    assert not out[101:139, 61:99].any()  # large hole kept
+    expected = np.zeros_like(fg)
+    expected[40:160, 50:150] = True
+    expected[100:140, 60:100] = False
+    np.testing.assert_array_equal(out, expected)
+
+
+def test_clean_silhouette_defaults():
+    fg = _square_with_noise()
+    out = clean_silhouette(fg)  # opening/closing radius 1 and a 1 px boundary erosion
+    square = np.zeros_like(fg)
+    square[40:160, 50:150] = True
+    inner = square.copy()
+    inner[100:140, 60:100] = False
+    core = cv2.erode(inner.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    assert not (out & ~square).any()
+    assert out[core].all()
+    assert not out[:20, :20].any()
+
+
+def test_clean_silhouette_keeps_big_second_component_and_border_gaps():
+    fg = np.zeros((100, 100), bool)
+    fg[10:60, 10:40] = True
+    fg[10:60, 60:90] = True  # a second body part of similar size: kept
+    fg[0:20, 45:55] = True  # touches the top border
+    fg[0:5, 48:52] = False  # a notch open to the border: not a hole
+    out = clean_silhouette(fg, SubtractionParams(morph_radius=0, boundary_erode=0))
+    assert out[30, 20] and out[30, 75]
+    assert not out[0:5, 48:52].any()
+
+
+def test_clean_silhouette_of_nothing_is_empty():
+    out = clean_silhouette(np.zeros((10, 10), bool))
+    assert out.shape == (10, 10) and not out.any()
