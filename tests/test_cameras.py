@@ -76,7 +76,7 @@ def test_project_matches_opencv_hypothesis(seed, k, p):
     cam = _camera(seed, dist)
     X = _points_in_view(cam, 20, np.random.default_rng(seed), spread=0.5)
     ref = _cv_project(cam, X, dist)
-    assert np.abs(cam.project(X) - ref).max() < 1e-6 * max(1.0, np.abs(ref).max() / 1000)
+    assert np.abs(cam.project(X) - ref).max() < 1e-6
 
 
 def test_project_known_answer():
