@@ -122,9 +122,10 @@ def test_ground_truth_keypoints_lie_inside_the_hull(name):
 
 
 def test_noisy_silhouettes_need_min_views():
-    """dance_noisy has holes in its masks: with one disagreeing view allowed, frame 0's hull holds every keypoint."""
+    """dance_noisy has holes and ragged edges in its masks (frame 0: the right hand lies on the ragged edge of two of
+    them): with one disagreeing view allowed, the default-grid hull of frame 0 holds every keypoint."""
     cap = open_capture(DATA / "dance_noisy")
-    vol = visual_hull(cap.cameras, cap.read_frame(0).masks, grid_height=128, min_views=len(cap.cameras) - 1)
+    vol = visual_hull(cap.cameras, cap.read_frame(0).masks, min_views=len(cap.cameras) - 1)
     assert vol.contains(_keypoints(cap, 0)).all()
 
 
