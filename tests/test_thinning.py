@@ -167,8 +167,8 @@ def test_thinning_with_and_without_the_table_is_identical(method):
     for seed in range(5):
         work = np.pad(blobs(seed, shape=(16, 16, 16), n=6), 1).astype(np.uint8)
         a, b = work.copy(), work.copy()
-        kernels.thin_flat(a.reshape(-1), *work.shape[1:], dir_sets, thinning.simple_table())
-        kernels.thin_flat(b.reshape(-1), *work.shape[1:], dir_sets, np.zeros(0, np.uint8))
+        kernels.thin_flat(a.reshape(-1), *work.shape[1:], dir_sets, thinning.simple_table(), np.zeros(0, np.uint8))
+        kernels.thin_flat(b.reshape(-1), *work.shape[1:], dir_sets, np.zeros(0, np.uint8), np.zeros(0, np.uint8))
         assert np.array_equal(a, b)
 
 
@@ -382,3 +382,22 @@ def test_simple_points_matches_is_simple():
     for x, y, z in itertools.product(range(8), repeat=3):
         expected = bool(vol[x, y, z]) and is_simple(padded[x : x + 3, y : y + 3, z : z + 3])
         assert mask[x, y, z] == expected
+
+
+def test_fixed_voxels_are_kept_with_a_branch_to_them():
+    # a ball shrinks to a point; pinning one voxel on its surface keeps a curve out to it
+    z, y, x = np.mgrid[:21, :21, :21]
+    ball = (x - 10) ** 2 + (y - 10) ** 2 + (z - 10) ** 2 <= 64
+    fixed = np.zeros_like(ball)
+    fixed[10, 10, 18] = True
+    skel = thin(ball, fixed=fixed)
+    free = thin(ball)
+    assert skel[10, 10, 18] and not free[10, 10, 18]
+    assert skel.sum() > free.sum() >= 1
+    assert ndi.label(skel, structure=np.ones((3, 3, 3)))[1] == 1
+    assert euler_number(skel, connectivity=3) == euler_number(ball, connectivity=3)
+
+
+def test_fixed_must_match_the_volume_shape():
+    with pytest.raises(ValueError, match="fixed"):
+        thin(np.ones((4, 4, 4), bool), fixed=np.ones((3, 3, 3), bool))

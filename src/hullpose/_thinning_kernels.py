@@ -229,7 +229,7 @@ def _simple(table, m):
 
 
 @njit(cache=True)
-def thin_flat(img, ny, nz, dir_sets, table, fewest_first=True):
+def thin_flat(img, ny, nz, dir_sets, table, fixed, fewest_first=True):
     """Hybrid (mark in parallel, then delete sequentially) directional thinning, in place.
 
     Parameters
@@ -244,6 +244,8 @@ def thin_flat(img, ny, nz, dir_sets, table, fewest_first=True):
     table : (2**23,) ndarray of uint8, or empty
         The bit table of simple patterns (:func:`build_simple_table`); if empty, simple points are tested
         directly with :func:`is_simple_pattern` (same results, slower).
+    fixed : (V,) ndarray of uint8, or empty
+        Nonzero where a voxel must never be deleted (anchor points: the skeleton keeps a branch to each).
     fewest_first : bool
         Visit the marked points of a subiteration in increasing order of their number of foreground
         26-neighbours (counted when marked; ties in list order) rather than in list order. See below.
@@ -323,6 +325,8 @@ def thin_flat(img, ny, nz, dir_sets, table, fewest_first=True):
                         border = True
                         break
                 if not border:
+                    continue
+                if fixed.size and fixed[i]:
                     continue
                 m = _pattern(img, i, off)
                 c = _popcount(m)

@@ -15,6 +15,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from hullpose.anchors import top_peaks
 from hullpose.capture import Capture, open_capture
 from hullpose.carving import visual_hull
 from hullpose.errors import CaptureError, HullposeError
@@ -47,6 +48,8 @@ class PipelineOptions:
     mask_hole_fraction: float = 0.001
     #: Thinning algorithm (see :func:`hullpose.thinning.thin`).
     thinning: str = "2-subiteration"
+    #: Pin the tops of the hull's upward peaks during thinning, so the head always keeps a branch.
+    anchor_peaks: bool = True
     subtraction: SubtractionParams = field(default_factory=SubtractionParams)
 
     def __post_init__(self) -> None:
@@ -144,7 +147,8 @@ class Reconstructor:
     def skeleton(self, volume: Volume) -> Volume:
         from hullpose.thinning import thin
 
-        return volume.with_occupancy(thin(volume.occupancy, method=self.options.thinning), kind="skeleton")
+        anchors = top_peaks(volume.occupancy, self.capture.cameras.up_vector) if self.options.anchor_peaks else None
+        return volume.with_occupancy(thin(volume.occupancy, method=self.options.thinning, fixed=anchors), kind="skeleton")
 
     def keypoints(self, frame: int) -> FrameResult:
         """Run every stage on one frame; never raises for a bad frame, the result says what went wrong."""

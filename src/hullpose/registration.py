@@ -45,6 +45,7 @@ THIGH = 0.245
 SHANK = 0.246
 FOOT_LENGTH = 0.152
 ANKLE_HEIGHT = 0.039
+DEBUG = False
 HEAD_RADIUS = 0.06  # about half the head's breadth (0.11 H) or length
 
 
@@ -82,6 +83,7 @@ class _Tree:
     def __init__(self, sg: SkeletonGraph):
         self.sg = sg
         self.g = sg.graph
+        self._dist: dict = {}
 
     def path(self, a, b) -> list[int]:
         """Voxel indices along the tree from node a to node b."""
@@ -99,7 +101,13 @@ class _Tree:
         return nx.shortest_path(self.g, a, b, weight="length")
 
     def dist(self, a, b) -> float:
-        return nx.shortest_path_length(self.g, a, b, weight="length")
+        if a not in self._dist:
+            self._dist[a] = nx.single_source_dijkstra_path_length(self.g, a, weight="length")
+        return self._dist[a][b]
+
+    def forget(self) -> None:
+        """Drop cached distances (after the graph changed)."""
+        self._dist.clear()
 
 
 def _resample(points: np.ndarray, step: float = 1.0, smooth: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -124,17 +132,21 @@ def _at(pts: np.ndarray, arc: np.ndarray, s: float) -> np.ndarray:
 
 def _bend(pts: np.ndarray, arc: np.ndarray, lo: float, hi: float, chord: float) -> tuple[float, float]:
     """Arc length in [lo, hi] where the polyline turns most over ``chord`` on each side, and that angle (deg)."""
-    best_s, best_a = 0.5 * (lo + hi), 0.0
-    for s in arc[(arc >= lo) & (arc <= hi)]:
-        p0, p1, p2 = _at(pts, arc, s - chord), _at(pts, arc, s), _at(pts, arc, s + chord)
-        d1, d2 = p1 - p0, p2 - p1
-        n1, n2 = np.linalg.norm(d1), np.linalg.norm(d2)
-        if n1 < 1e-9 or n2 < 1e-9:
-            continue
-        a = np.degrees(np.arccos(np.clip(d1 @ d2 / (n1 * n2), -1, 1)))
-        if a > best_a:
-            best_s, best_a = s, a
-    return best_s, best_a
+    s = arc[(arc >= lo) & (arc <= hi)]
+    if s.size == 0:
+        return 0.5 * (lo + hi), 0.0
+
+    def at(q):
+        q = np.clip(q, arc[0], arc[-1])
+        return np.stack([np.interp(q, arc, pts[:, i]) for i in range(3)], axis=1)
+
+    p0, p1, p2 = at(s - chord), at(s), at(s + chord)
+    d1, d2 = p1 - p0, p2 - p1
+    n = np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1)
+    cos = np.where(n > 1e-12, (d1 * d2).sum(axis=1) / np.maximum(n, 1e-12), 1.0)
+    ang = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+    i = int(np.argmax(ang))
+    return float(s[i]), float(ang[i])
 
 
 def _axis(points: np.ndarray) -> np.ndarray:
@@ -199,22 +211,34 @@ def register(
     tree = _Tree(sg)
 
     # --- rule 4: the head -------------------------------------------------------------------------------
+    # Candidates are the extremities (end points away from the body's centroid, not bumps on the torso).
+    # Each is scored by how well the hull around it fits a sphere of a head's size, and by how central it
+    # is along the graph: the head is nearer (geodesically) to the hands and feet than they are to each
+    # other, whatever the pose, whereas "highest end point" fails with the hands overhead.
     pts_of = {n: sg.points[g.nodes[n]["voxels"][0]].astype(float) for n in ends}
-    extent = (hull.occupancy.shape * np.abs(up)).sum()  # voxels along the up axis
     stature0 = max(tree.dist(a, b) for a in ends for b in ends) / 1.15  # rough: longest path ~ 1.15 H
-    heights = {n: pts_of[n] @ up for n in ends}
-    top = max(heights.values())
+    sub = np.argwhere(hull.occupancy[::2, ::2, ::2]) * 2  # hull voxels, subsampled, for centroids
+    body_centre = sub.mean(axis=0)
+    extremities = [n for n in ends if np.linalg.norm(pts_of[n] - body_centre) > 0.2 * stature0] or ends
+    heights = {n: pts_of[n] @ up for n in extremities}
+    lo_h, hi_h = min(heights.values()), max(heights.values())
+    upper = [n for n in extremities if heights[n] >= hi_h - 0.4 * (hi_h - lo_h)] or extremities
     head_scores = {}
-    for n in ends:
+    for n in upper:
         near = surf[surf_tree.query_ball_point(pts_of[n], r=2.2 * HEAD_RADIUS * stature0)]
         if len(near) < 10:
             head_scores[n] = np.inf
             continue
         _, r, res = _sphere_fit(near.astype(float))
         size_err = abs(np.log(max(r, 1e-6) / (HEAD_RADIUS * stature0 * 1.5)))
-        low = (top - heights[n]) / max(extent, 1)
-        head_scores[n] = res / max(r, 1e-6) + 0.5 * size_err + 2.0 * low
+        # distances to the other extremities, not counting its own siblings (fingers of one hand)
+        far = [d for d in (tree.dist(n, m) for m in extremities if m != n) if d > 0.2 * stature0]
+        centrality = np.mean(far) / stature0 if far else 0.0
+        head_scores[n] = res / max(r, 1e-6) + 0.5 * size_err + 4.0 * centrality
     head = min(head_scores, key=head_scores.get)
+    if DEBUG:  # pragma: no cover
+        for n in upper:
+            print('cand', n, pts_of[n].astype(int), round(head_scores[n], 3), 'sphere', [round(x, 2) for x in _sphere_fit(surf[surf_tree.query_ball_point(pts_of[n], r=2.2 * HEAD_RADIUS * stature0)].astype(float))[1:]] if head_scores[n] < np.inf else '')
 
     # --- rule 5: feet, then hands -----------------------------------------------------------------------
     others = [n for n in ends if n != head]
@@ -238,20 +262,21 @@ def register(
     if extra:
         notes.append(f"{extra} extra end point(s) ignored")
     _keep_subtree(sg, tree, [head, *feet, *hands])
+    tree.forget()
 
     smooth = params.smooth_voxels * scale
     # stature from the head-to-foot paths, measured on the smoothed curves (a raw 26-connected voxel path
-    # is longer than the curve it digitises). The skeleton's head end is near the head's centre and its
-    # foot end near the toes: the path covers the stature less the head's radius and the ankle's height,
-    # plus most of the foot's length.
+    # is longer than the curve it digitises). The path runs from the head end (plus the hull's radius there:
+    # the end may sit inside the head or, when anchored, at its top) to the foot end near the toes: the
+    # stature less the ankle's height, plus most of the foot's length.
+    head_depth = float(radius[g.nodes[head]["voxels"][0]])
     path_len = [_resample(sg.path_points(tree.path(head, f)), 1.0, smooth)[1][-1] for f in feet]
-    stature = float(np.mean(path_len)) / (1 - HEAD_RADIUS - ANKLE_HEIGHT + 0.7 * FOOT_LENGTH)
+    stature = (float(np.mean(path_len)) + head_depth) / (1 - ANKLE_HEIGHT + 0.7 * FOOT_LENGTH)
     H = stature
 
     # hull points (subsampled) assigned to their nearest skeleton voxel of the tree, for part centroids
     keep_vox = sorted({v for _, _, d in g.edges(data=True) for v in d["path"]})
     skel_tree = cKDTree(sg.points[keep_vox])
-    sub = np.argwhere(hull.occupancy[::2, ::2, ::2]) * 2
     owner = np.asarray(keep_vox)[skel_tree.query(sub, k=1)[1]]
 
     def centroid_near(path_vox: list[int], arc: np.ndarray, s_from: float) -> np.ndarray | None:

@@ -147,7 +147,7 @@ def _crop_pad(arr: np.ndarray):
     return box, work
 
 
-def thin(volume, *, method: str = "2-subiteration") -> np.ndarray:
+def thin(volume, *, method: str = "2-subiteration", fixed=None) -> np.ndarray:
     """Thin a 3D binary volume to a topology-preserving curve skeleton.
 
     Parameters
@@ -157,6 +157,9 @@ def thin(volume, *, method: str = "2-subiteration") -> np.ndarray:
     method : {"2-subiteration", "6-subiteration"}, optional
         The directional scheme (see the module docstring): two subiterations per pass over {U, N, E} and
         {D, S, W} (default), or six, one per direction U, D, N, S, E, W (Palágyi & Kuba 1998 baseline).
+    fixed : (X, Y, Z) array_like of bool, optional
+        Anchor voxels that are never deleted, so the skeleton keeps a branch out to each (e.g. the top of
+        the head, which otherwise can shrink into the neck). Topology is still preserved.
 
     Returns
     -------
@@ -208,7 +211,16 @@ def thin(volume, *, method: str = "2-subiteration") -> np.ndarray:
     dir_sets = np.array(
         [sum(1 << _k.DIRECTIONS.index(d) for d in dirs) for dirs in METHODS[method]], dtype=np.int64
     )
-    _k.thin_flat(work.reshape(-1), work.shape[1], work.shape[2], dir_sets, simple_table())
+    if fixed is not None:
+        fixed = np.asarray(fixed, dtype=bool)
+        if fixed.shape != arr.shape:
+            raise ValueError(f"fixed must have the volume's shape {arr.shape}, got {fixed.shape}")
+        pinned = np.zeros(work.shape, dtype=np.uint8)
+        pinned[1:-1, 1:-1, 1:-1] = fixed[box]
+        pinned = pinned.reshape(-1)
+    else:
+        pinned = np.zeros(0, dtype=np.uint8)
+    _k.thin_flat(work.reshape(-1), work.shape[1], work.shape[2], dir_sets, simple_table(), pinned)
     out[box] = work[1:-1, 1:-1, 1:-1].view(bool)
     return out
 
