@@ -45,7 +45,6 @@ THIGH = 0.245
 SHANK = 0.246
 FOOT_LENGTH = 0.152
 ANKLE_HEIGHT = 0.039
-DEBUG = False
 HEAD_RADIUS = 0.06  # about half the head's breadth (0.11 H) or length
 
 
@@ -236,9 +235,6 @@ def register(
         centrality = np.mean(far) / stature0 if far else 0.0
         head_scores[n] = res / max(r, 1e-6) + 0.5 * size_err + 4.0 * centrality
     head = min(head_scores, key=head_scores.get)
-    if DEBUG:  # pragma: no cover
-        for n in upper:
-            print('cand', n, pts_of[n].astype(int), round(head_scores[n], 3), 'sphere', [round(x, 2) for x in _sphere_fit(surf[surf_tree.query_ball_point(pts_of[n], r=2.2 * HEAD_RADIUS * stature0)].astype(float))[1:]] if head_scores[n] < np.inf else '')
 
     # --- rule 5: feet, then hands -----------------------------------------------------------------------
     others = [n for n in ends if n != head]
