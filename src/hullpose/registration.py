@@ -384,6 +384,13 @@ def register(
             if arm[key] is not None:
                 pos[INDEX[name]] = arm[key]
                 conf[INDEX[name]] = arm[key + "_conf"] * limb_conf
+    # shoulders from the torso: an arm hanging by the body merges with the torso in the hull, so its
+    # branch leaves the arm near the elbow and says nothing about the shoulder
+    shoulders = _shoulders(sub, pos[INDEX["neck"]], pelvis_ref, right, H)
+    if shoulders is not None:
+        for side, p_sh in zip(("left", "right"), shoulders):
+            pos[INDEX[f"{side}_shoulder"]] = p_sh
+            conf[INDEX[f"{side}_shoulder"]] = 0.7 * limb_conf
     # chest and pelvis: midpoints of the shoulders and hips (the model's definition)
     for mid, (a, b), fallback in (("chest", ("left_shoulder", "right_shoulder"), chest_ref), ("pelvis", ("left_hip", "right_hip"), pelvis_ref)):
         ia, ib = INDEX[a], INDEX[b]
@@ -400,6 +407,49 @@ def register(
     missing = [KEYPOINT_NAMES[i] for i in np.flatnonzero(~ok)]
     reason = f"not found: {', '.join(missing)}" if missing else ""
     return Registration(kp, reason, notes, sg, {"head": head, "feet": feet, "hands": hands, "pelvis": pelvis_node}, H * hull.voxel_size)
+
+
+#: Shoulder-joint geometry as fractions of stature: the joint centres lie this far below the middle of
+#: the neck (Drillis & Contini: shoulder height 0.818 H, neck ~0.88 H)...
+SHOULDER_DROP = 0.07
+#: ...at most this far from the midline (half the biacromial breadth, 0.129 H, plus soft tissue)...
+SHOULDER_HALF_WIDTH = 0.135
+#: ...and this far inside the outer surface of the shoulder (the deltoid's thickness).
+SHOULDER_INSET = 0.03
+
+
+def _shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.ndarray, H: float):
+    """Left and right shoulder-joint centres from the hull's cross-section at shoulder height.
+
+    The section is a thin slab perpendicular to the trunk (pelvis -> neck) at the shoulder joints' height;
+    on each side the joint lies a deltoid's thickness inside the section's outer edge (capped at the
+    shoulder's half-width, for arms held out sideways), at the section's mean depth on that side.
+    Returns None when the slab is empty.
+    """
+    t = neck - pelvis
+    if np.linalg.norm(t) < 1e-9:
+        return None
+    t = t / np.linalg.norm(t)
+    rp = right - (right @ t) * t
+    if np.linalg.norm(rp) < 1e-9:
+        return None
+    rp /= np.linalg.norm(rp)
+    fp = np.cross(t, rp)
+    centre = neck - SHOULDER_DROP * H * t
+    rel = sub - centre
+    h, x, y = rel @ t, rel @ rp, rel @ fp
+    slab = (np.abs(h) < 0.025 * H) & (np.abs(y) < 0.15 * H) & (np.abs(x) < 0.3 * H)
+    out = []
+    for sign in (-1.0, 1.0):  # the person's left is -right
+        side = slab & (sign * x > 0)
+        if side.sum() < 5:
+            return None
+        edge = min(float(np.percentile(sign * x[side], 98)), SHOULDER_HALF_WIDTH * H)
+        lateral = max(edge - SHOULDER_INSET * H, 0.0)
+        near = side & (sign * x > 0.5 * edge)
+        depth = float(np.median(y[near])) if near.any() else 0.0
+        out.append(centre + sign * lateral * rp + depth * fp)
+    return out
 
 
 def _keep_subtree(sg: SkeletonGraph, tree: "_Tree", ends: list) -> None:
