@@ -195,3 +195,17 @@ def test_clean_silhouette_keeps_big_second_component_and_border_gaps():
 def test_clean_silhouette_of_nothing_is_empty():
     out = clean_silhouette(np.zeros((10, 10), bool))
     assert out.shape == (10, 10) and not out.any()
+
+
+def test_close_gaps_seals_thin_cracks_but_keeps_real_gaps():
+    from hullpose.silhouettes import close_gaps
+
+    m = np.zeros((60, 80), bool)
+    m[10:50, 10:30] = True
+    m[10:50, 31:50] = True  # a one-pixel crack at column 30
+    m[10:50, 70:78] = True  # a 20-pixel gap before this bar
+    out = close_gaps(m, 2)
+    assert out[10:50, 30].all()
+    assert not out[30, 52:68].any()
+    assert (out & ~m).sum() == 40  # only the crack was filled
+    assert np.array_equal(close_gaps(m, 0), m)

@@ -20,6 +20,7 @@ from numba import njit, prange
 
 from hullpose.cameras import CameraGroup
 from hullpose.errors import ReconstructionError
+from hullpose.silhouettes import close_gaps
 from hullpose.volume import DEFAULT_GRID_HEIGHT, Volume, bounding_box, grid_for_box
 
 
@@ -416,11 +417,15 @@ def visual_hull(
     min_views: int | None = None,
     conservative: bool = False,
     margin_voxels: int = 2,
+    close_voxels: float = 1.0,
 ) -> Volume:
     """The visual hull of one frame on the adaptive grid of section 4.1 of the reference method.
 
     The grid covers the frustum-intersection bounding box (:func:`hullpose.volume.bounding_box`) plus
-    ``margin_voxels``; its longest side has ``grid_height`` voxels.
+    ``margin_voxels``; its longest side has ``grid_height`` voxels. Before carving, each silhouette is
+    closed (:func:`hullpose.silhouettes.close_gaps`) with a radius of ``close_voxels`` voxels as seen by
+    that camera at the person's distance: cracks narrower than a voxel cannot be represented on the grid,
+    and carved in they would cut spurious tunnels through the hull.
 
     Raises
     ------
@@ -431,6 +436,12 @@ def visual_hull(
     ext = (box.hi - box.lo).max()
     pad = ext / grid_height * margin_voxels
     origin, voxel, shape = grid_for_box(box.lo - pad, box.hi + pad, grid_height + 2 * margin_voxels)
+    if close_voxels > 0:
+        centre = (box.lo + box.hi) / 2
+        masks = [
+            close_gaps(m, int(round(close_voxels * max(cam.K[0, 0], cam.K[1, 1]) * voxel / np.linalg.norm(cam.center - centre))))
+            for cam, m in zip(cameras, masks)
+        ]
     occ = carve(cameras, masks, origin, voxel, shape, min_views=min_views, conservative=conservative)
     if not occ.any():
         raise ReconstructionError("the visual hull is empty: the silhouettes do not agree on any voxel (check calibration and masks)")
