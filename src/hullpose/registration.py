@@ -237,14 +237,26 @@ def register(
     head = min(head_scores, key=head_scores.get)
 
     # --- rule 5: feet, then hands -----------------------------------------------------------------------
+    # The method takes the two end points farthest from the head. With a leg raised or an arm held out a
+    # hand can be farther than a foot, so among the farthest extremities we take the pair whose paths from
+    # the head part latest (at the pelvis, not the chest), each going on for at least a leg's length's
+    # share after parting (so two fingers of one hand are not a pair).
     others = [n for n in ends if n != head]
-    by_dist = sorted(others, key=lambda n: tree.dist(head, n), reverse=True)
-    feet = by_dist[:2]
-    if len(feet) < 2:
+    if len(others) < 2:
         return Registration(kp, "only one end point besides the head: the legs cannot be told apart", notes, sg)
-    foot_paths = [tree.nodes_on(head, f) for f in feet]
-    common = [a for a, b in zip(*foot_paths) if a == b]
-    pelvis_node = common[-1]
+    pool = [n for n in extremities if n != head]
+    pool = sorted(pool if len(pool) >= 2 else others, key=lambda n: tree.dist(head, n), reverse=True)[:6]
+    best, best_score = None, -np.inf
+    for i, a in enumerate(pool):
+        for b in pool[i + 1 :]:
+            pa, pb = tree.nodes_on(head, a), tree.nodes_on(head, b)
+            split = [x for x, y in zip(pa, pb) if x == y][-1]
+            d_split = tree.dist(head, split)
+            legs_long = min(tree.dist(split, a), tree.dist(split, b)) > 0.25 * stature0
+            score = d_split + 0.25 * (tree.dist(head, a) + tree.dist(head, b)) + (0 if legs_long else -10 * stature0)
+            if score > best_score:
+                best, best_score = (a, b, split), score
+    feet, pelvis_node = [best[0], best[1]], best[2]
     rest = [n for n in others if n not in feet]
     trunk_nodes = set(tree.nodes_on(head, pelvis_node))
     hands = []
@@ -340,20 +352,28 @@ def register(
         arms.append(_limb(vox, raw, centroid_near, smooth, H, params, distal=(FOREARM, UPPER_ARM), leg=False))
 
     # --- facing and sides ----------------------------------------------------------------------------------
+    # Toes point forward: each foot's ankle-to-foot direction, weighted by how flat and how low the foot
+    # is (a foot on the floor says more than a kicking one). Knees flex backwards, so a bent knee lies
+    # ahead of its hip-ankle line: a weaker cue, weighted by the bend.
+    floor = min(float(leg["end"] @ up) for leg in legs if leg["end"] is not None) if any(l["end"] is not None for l in legs) else 0.0
     forward = np.zeros(3)
     for leg in legs:
         if leg["end"] is not None and leg["mid2"] is not None:
             d = leg["end"] - leg["mid2"]
-            forward += d - (d @ up) * up
-    facing_conf = 0.9
-    if np.linalg.norm(forward) < 1e-6 * H:
-        facing_conf = 0.5
-        for leg in legs:  # knees flex backwards: the knee is ahead of the hip-ankle line
-            if leg["mid1"] is not None and leg["mid2"] is not None and leg["root"] is not None:
-                line = leg["mid2"] - leg["root"]
-                t = (leg["mid1"] - leg["root"]) @ line / max(line @ line, 1e-9)
-                d = leg["mid1"] - (leg["root"] + t * line)
-                forward += d - (d @ up) * up
+            flat = d - (d @ up) * up
+            n = np.linalg.norm(d)
+            if n > 1e-9:
+                lift = (float(leg["end"] @ up) - floor) / (0.1 * H)
+                forward += flat / n * (np.linalg.norm(flat) / n) * np.exp(-lift)
+    foot_strength = np.linalg.norm(forward)
+    for leg in legs:
+        if leg["mid1"] is not None and leg["mid2"] is not None and leg["root"] is not None:
+            line = leg["mid2"] - leg["root"]
+            t = (leg["mid1"] - leg["root"]) @ line / max(line @ line, 1e-9)
+            d = leg["mid1"] - (leg["root"] + t * line)
+            flat = d - (d @ up) * up
+            forward += 0.5 * flat / (0.05 * H)  # a 5 cm knee offset counts half a flat foot
+    facing_conf = 0.9 if foot_strength > 0.5 else 0.6
     if np.linalg.norm(forward) < 1e-9:
         forward = np.cross(up, np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0]))
         facing_conf = 0.2
