@@ -32,7 +32,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 
-from hullpose.graph import SkeletonGraph, build_graph
+from hullpose.graph import SkeletonGraph, build_graph, voxel_indices
 from hullpose.keypoints import INDEX, KEYPOINT_NAMES, MIRROR
 from hullpose.simplify import oriented_path, simplify
 from hullpose.volume import Volume
@@ -172,11 +172,11 @@ def _sphere_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
 def surface_voxels(occ: np.ndarray) -> np.ndarray:
     """Indices (N, 3) of occupied voxels with a 6-neighbour outside."""
     p = np.pad(occ, 1)
-    interior = p[1:-1, 1:-1, 1:-1].copy()
-    for ax in range(3):
-        for sh in (-1, 1):
-            interior &= np.roll(p, sh, axis=ax)[1:-1, 1:-1, 1:-1]
-    return np.argwhere(occ & ~interior)
+    c = p[1:-1, 1:-1, 1:-1]
+    interior = c & p[2:, 1:-1, 1:-1] & p[:-2, 1:-1, 1:-1]
+    interior &= p[1:-1, 2:, 1:-1] & p[1:-1, :-2, 1:-1]
+    interior &= p[1:-1, 1:-1, 2:] & p[1:-1, 1:-1, :-2]
+    return voxel_indices(c & ~interior)
 
 
 def register(
@@ -216,7 +216,7 @@ def register(
     # other, whatever the pose, whereas "highest end point" fails with the hands overhead.
     pts_of = {n: sg.points[g.nodes[n]["voxels"][0]].astype(float) for n in ends}
     stature0 = max(tree.dist(a, b) for a in ends for b in ends) / 1.15  # rough: longest path ~ 1.15 H
-    sub = np.argwhere(hull.occupancy[::2, ::2, ::2]) * 2  # hull voxels, subsampled, for centroids
+    sub = voxel_indices(hull.occupancy[::2, ::2, ::2]) * 2  # hull voxels, subsampled, for centroids
     body_centre = sub.mean(axis=0)
     extremities = [n for n in ends if np.linalg.norm(pts_of[n] - body_centre) > 0.2 * stature0] or ends
     heights = {n: pts_of[n] @ up for n in extremities}

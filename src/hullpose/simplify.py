@@ -68,12 +68,14 @@ def prune_short_branches(sg: SkeletonGraph, min_length: float, radius: np.ndarra
     """Rule 1: remove end branches shorter than ``min_length`` (plus the local radius at their junction).
 
     Shortest first, one at a time, so that of two short branches at one junction the longer survives
-    once the junction is dissolved. Returns the number of branches removed.
+    once the junction is dissolved: each pass sorts the short branches and removes them in that order,
+    skipping any that an earlier removal changed; passes repeat until none is left. Returns the number
+    of branches removed.
     """
     g = sg.graph
     removed = 0
     while True:
-        best, best_excess = None, np.inf
+        cand = []
         for u, v, k, d in g.edges(keys=True, data=True):
             if u == v:
                 continue
@@ -85,15 +87,17 @@ def prune_short_branches(sg: SkeletonGraph, min_length: float, radius: np.ndarra
                 continue
             r = node_radius(sg, junction, radius) if radius is not None else 0.0
             excess = d["length"] - r
-            if excess < min_length and excess < best_excess:
-                best, best_excess = (end, junction, k), excess
-        if best is None:
+            if excess < min_length:
+                cand.append((excess, end, junction, k))
+        if not cand:
             return removed
-        end, junction, k = best
-        g.remove_edge(end, junction, k)
-        g.remove_node(end)
-        dissolve(sg, junction)
-        removed += 1
+        for _, end, junction, k in sorted(cand, key=lambda c: c[0]):
+            if not g.has_edge(end, junction, k) or g.degree(end) != 1 or g.degree(junction) < 3:
+                continue  # changed by an earlier removal in this pass: the next pass looks again
+            g.remove_edge(end, junction, k)
+            g.remove_node(end)
+            dissolve(sg, junction)
+            removed += 1
 
 
 def merge_close_junctions(sg: SkeletonGraph, min_length: float) -> int:
