@@ -1,0 +1,24 @@
+"""Reprojection of the skeleton onto camera images."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hullpose.cameras import Camera, look_at
+from hullpose.exports import draw_keypoints
+
+
+def test_draw_keypoints_marks_the_projected_points_and_skips_missing_ones():
+    R, t = look_at(np.array([0.0, -4.0, 1.0]), np.array([0.0, 0.0, 1.0]))
+    cam = Camera("c", np.array([[500.0, 0, 160], [0, 500, 120], [0, 0, 1]]), None, R, t, (320, 240))
+    kp = np.zeros((18, 4))
+    kp[:, 3] = 0.0
+    kp[0] = [0.0, 0.0, 1.0, 1.0]  # the head, straight ahead: the image centre
+    kp[1] = [0.5, 0.0, 1.0, 0.0]  # not found: not drawn
+    img = np.zeros((240, 320, 3), np.uint8)
+    out = draw_keypoints(img, cam, kp)
+    assert img.sum() == 0  # the input is not modified
+    u, v = cam.project(kp[:1, :3])[0]
+    assert out[int(round(v)), int(round(u))].sum() > 0
+    u1, v1 = cam.project(kp[1:2, :3])[0]
+    assert out[int(round(v1)), int(round(u1))].sum() == 0
