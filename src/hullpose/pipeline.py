@@ -8,7 +8,9 @@ times each; :func:`run_capture` streams a capture through it, logging every fram
 from __future__ import annotations
 
 import json
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
@@ -22,7 +24,6 @@ from hullpose.errors import CaptureError, HullposeError
 from hullpose.silhouettes import (
     AdaptiveBackground,
     SubtractionParams,
-    binarize_mask,
     fill_small_holes,
     subtract_background,
 )
@@ -116,20 +117,42 @@ class Reconstructor:
         return want
 
     # --- stages ---------------------------------------------------------------------------------------
+    #: Worker threads of :meth:`silhouettes`, made on first use (one per CPU core, at most one per camera).
+    _pool: ThreadPoolExecutor | None = None
+
+    def _per_camera(self, fn: Callable[[int], np.ndarray]) -> list[np.ndarray]:
+        """``[fn(i) for i in range(n_cameras)]``, the cameras spread over a few threads.
+
+        PNG/JPEG decoding (``cv2.imread``), video decoding and the OpenCV image operations release the GIL,
+        so the cameras' silhouettes are made concurrently. Measured on the shared 8-camera 1600x1200
+        captures over 2 cores (median ms per frame, plain loop -> threads): given masks 36 -> 22 (PNG
+        decoding dominates), plate subtraction 262 -> 198 and 264 -> 210; the adaptive model is no faster
+        (326 -> 337, within noise: MOG2 already runs in parallel inside OpenCV). Results come back in camera
+        order, and the first failing camera (by index) raises, as in a plain loop.
+        """
+        n = len(self.capture.cameras)
+        workers = min(n, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+        if workers <= 1:
+            return [fn(i) for i in range(n)]
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="hullpose-silhouettes")
+        return list(self._pool.map(fn, range(n)))
+
     def silhouettes(self, frame: int) -> list[np.ndarray]:
         """One boolean silhouette per camera for ``frame``."""
         cap = self.capture
-        n = len(cap.cameras)
         if self.source == "mask":
             frac = self.options.mask_hole_fraction
-            return [fill_small_holes(binarize_mask(cap.read_mask(i, frame)), frac) for i in range(n)]
+            # read_mask gives a fresh boolean array already (binarize_mask would only copy it)
+            return self._per_camera(lambda i: fill_small_holes(cap.read_mask(i, frame), frac))
         if self.source == "subtract":
             if self._plates is None:
-                self._plates = [cap.read_background(i) for i in range(n)]
-            return [subtract_background(cap.read_image(i, frame), self._plates[i], self.options.subtraction) for i in range(n)]
+                self._plates = self._per_camera(cap.read_background)
+            params = self.options.subtraction
+            return self._per_camera(lambda i: subtract_background(cap.read_image(i, frame), self._plates[i], params))
         if self._adaptive is None:
             self._adaptive = self._learn_adaptive()
-        return [self._adaptive[i].apply(cap.read_image(i, frame)) for i in range(n)]
+        return self._per_camera(lambda i: self._adaptive[i].apply(cap.read_image(i, frame)))
 
     def _learn_adaptive(self, samples: int = 60) -> list[AdaptiveBackground]:
         frames = self.capture.frames

@@ -84,14 +84,33 @@ def fill_small_holes(mask: np.ndarray, max_fraction: float) -> np.ndarray:
     A one-pixel hole in one camera's mask carves a tunnel through the whole visual hull along that
     camera's ray, which the thinning must then keep as a loop; real gaps (between an arm and the
     torso) are far larger than mask noise.
+
+    Returns ``mask`` itself (as bool) when nothing is filled, else a new array.
     """
     out = np.asarray(mask, bool)
-    nh, hl, hstats, _ = cv2.connectedComponentsWithStats((~out).astype(np.uint8), connectivity=4)
-    x, y, w, h = (hstats[:, k] for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
-    touches_border = (x == 0) | (y == 0) | (x + w == out.shape[1]) | (y + h == out.shape[0])
-    small_hole = ~touches_border & (hstats[:, cv2.CC_STAT_AREA] <= max_fraction * out.sum())
+    # Only the silhouette's bounding rectangle is labelled, inside a one-pixel frame of background: every
+    # background pixel outside the rectangle reaches the image border (the rows above / below and the
+    # columns left / right of it are all background), so a hole lies inside the rectangle, and a background
+    # region of the rectangle is enclosed exactly when it is not connected to that frame. (A rectangle side
+    # on the image border: a region touching it joins the frame too, and touches the border in the image.)
+    # The person covers a few percent of a studio frame: on the 8 masks (1600x1200) of a shared capture's
+    # frame this takes 11 ms instead of 95 ms. The areas come from a bincount of the labels: OpenCV's
+    # connectedComponentsWithStats costs ~0.8 ms more per mask than connectedComponents (same labels).
+    out = np.ascontiguousarray(out)
+    x, y, w, h = cv2.boundingRect(out.view(np.uint8))
+    if w == 0 or h == 0:
+        return out  # no silhouette: all background touches the border
+    crop = out[y : y + h, x : x + w]
+    bg = np.ones((h + 2, w + 2), np.uint8)
+    np.logical_not(crop, out=bg[1:-1, 1:-1].view(bool))
+    n, labels = cv2.connectedComponents(bg, connectivity=4)
+    area = np.bincount(labels.ravel(), minlength=n)
+    small_hole = area <= max_fraction * cv2.countNonZero(crop.view(np.uint8))
+    small_hole[0] = False  # label 0: the silhouette itself
+    small_hole[labels[0, 0]] = False  # the frame and whatever background reaches it
     if small_hole.any():
-        out = out | small_hole[hl]
+        out = out.copy()
+        out[y : y + h, x : x + w] |= small_hole[labels[1:-1, 1:-1]]
     return out
 
 
@@ -106,14 +125,16 @@ def close_gaps(mask: np.ndarray, radius: int) -> np.ndarray:
     if radius <= 0:
         return m.copy()
     x, y, w, h = cv2.boundingRect(m.view(np.uint8))
-    out = m.copy()
     if w == 0:
-        return out
+        return m.copy()
     pad = radius + 1
     crop = np.zeros((h + 2 * pad, w + 2 * pad), np.uint8)
     crop[pad:-pad, pad:-pad] = m[y : y + h, x : x + w]
     closed = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(radius))[pad:-pad, pad:-pad]
-    out[y : y + h, x : x + w] |= closed > 0
+    # outside its bounding rectangle the mask is all background: a zeroed array (pages mapped lazily)
+    # instead of a full copy saves ~0.6 ms on 8 masks of 1600x1200
+    out = np.zeros(m.shape, bool)
+    np.logical_or(m[y : y + h, x : x + w], closed, out=out[y : y + h, x : x + w])
     return out
 
 
