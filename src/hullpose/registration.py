@@ -46,6 +46,13 @@ SHANK = 0.246
 FOOT_LENGTH = 0.152
 ANKLE_HEIGHT = 0.039
 HEAD_RADIUS = 0.06  # about half the head's breadth (0.11 H) or length
+#: Rule 4 in units of the rough stature ``stature0`` (the longest end-to-end path / 1.15), which
+#: overestimates the stature by about a third (26-connected paths zigzag; arms may be overhead): the
+#: radius of the sphere fitted to the hull around a head's end (0.05 stature0 ~ 0.068 H: a head's
+#: half-breadth, fattened by the hull), and the end-branch length beyond which a branch counts as a
+#: head-and-neck (0.2 stature0 ~ 0.27 H, from the crown to the shoulders' junction).
+HEAD_FIT_RADIUS = 0.05
+HEAD_BRANCH = 0.2
 
 
 @dataclass(frozen=True)
@@ -222,6 +229,8 @@ def register(
     heights = {n: pts_of[n] @ up for n in extremities}
     lo_h, hi_h = min(heights.values()), max(heights.values())
     upper = [n for n in extremities if heights[n] >= hi_h - 0.4 * (hi_h - lo_h)] or extremities
+    # A head also sits on a neck: its end branch is long (a head and neck from the shoulder junction),
+    # where fingers and the ridges of a visual hull make short ones.
     head_scores = {}
     for n in upper:
         near = surf[surf_tree.query_ball_point(pts_of[n], r=2.2 * HEAD_RADIUS * stature0)]
@@ -229,11 +238,13 @@ def register(
             head_scores[n] = np.inf
             continue
         _, r, res = _sphere_fit(near.astype(float))
-        size_err = abs(np.log(max(r, 1e-6) / (HEAD_RADIUS * stature0 * 1.5)))
+        size_err = abs(np.log(max(r, 1e-6) / (HEAD_FIT_RADIUS * stature0)))
         # distances to the other extremities, not counting its own siblings (fingers of one hand)
         far = [d for d in (tree.dist(n, m) for m in extremities if m != n) if d > 0.2 * stature0]
         centrality = np.mean(far) / stature0 if far else 0.0
-        head_scores[n] = res / max(r, 1e-6) + 0.5 * size_err + 4.0 * centrality
+        (nb,) = g.neighbors(n)
+        branch = min(d["length"] for d in g[n][nb].values()) / stature0
+        head_scores[n] = res / max(r, 1e-6) + size_err + 4.0 * centrality - 4.0 * min(branch, HEAD_BRANCH)
     head = min(head_scores, key=head_scores.get)
 
     # --- rule 5: feet, then hands -----------------------------------------------------------------------
