@@ -95,6 +95,43 @@ def test_break_loops_leaves_a_tree_with_the_same_reach():
     assert nx.is_connected(sg.graph)
 
 
+def _trunk_with_detour():
+    """A vertical trunk, and a longer detour that leaves and rejoins it (a ridge on a hull's surface).
+
+    A side branch off the detour makes the loop pass through three nodes (two parallel paths between
+    two nodes are a different case: the longer always goes).
+    """
+    trunk = [((20, 5, 2), (20, 50, 2))]
+    detour = [((20, 20, 2), (35, 20, 2)), ((35, 20, 2), (35, 35, 2)), ((35, 35, 2), (20, 35, 2))]
+    side = [((35, 27, 2), (55, 27, 2))]
+    sg = build_graph(_draw((60, 60, 5), *trunk, *detour, *side))
+    normalise_orientation(sg)
+    on_trunk = np.abs(sg.points[:, 0] - 20) <= 1
+    return sg, on_trunk
+
+
+def _trunk_length(sg) -> float:
+    """Path length along the graph between the trunk's two ends."""
+    a, b = [n for n in sg.ends() if sg.points[sg.graph.nodes[n]["voxels"][0]][0] == 20]
+    return nx.shortest_path_length(sg.graph, a, b, weight="length")
+
+
+def test_break_loops_cuts_the_thinnest_branch_given_the_radius():
+    sg, on_trunk = _trunk_with_detour()
+    assert len(sg.ends()) == 3 and len(sg.junctions()) == 3
+    radius = np.where(on_trunk, 10.0, 1.0)  # the trunk runs deep inside the hull, the detour on its surface
+    assert break_loops(sg, radius) == 1
+    assert nx.is_tree(nx.Graph(sg.graph))
+    assert _trunk_length(sg) < 50.0  # straight down the trunk (45 voxels; thinning rounds the junctions)
+
+
+def test_break_loops_without_radius_cuts_the_shortest_branch():
+    sg, _ = _trunk_with_detour()
+    assert break_loops(sg) == 1
+    assert nx.is_tree(nx.Graph(sg.graph))
+    assert _trunk_length(sg) > 70.0  # the trunk's short segment went: the path takes the detour
+
+
 def test_self_loop_becomes_a_new_end_point():
     ring = [((10, 10, 2), (30, 10, 2)), ((30, 10, 2), (30, 30, 2)), ((30, 30, 2), (10, 30, 2)), ((10, 30, 2), (10, 10, 2))]
     sg = build_graph(_draw((60, 40, 5), *ring, ((30, 20, 2), (55, 20, 2))))

@@ -5,8 +5,10 @@
    thick torso makes a branch as long as the torso is thick).
 2. Merge neighbouring junctions closer than a threshold.
 3. Break loops: a loop through a single node becomes a new end point (the loop is cut at its farthest
-   voxel); a loop through two or more nodes loses its shortest branch (the redundant link: two limbs
-   touching, or a small tunnel left in the hull).
+   voxel); a loop through two or more nodes loses its thinnest branch, the one running nearest the hull's
+   surface (given the hull's local radius; else its shortest). The loops of a visual hull are mostly
+   ridges and sheets on its surface, or the link where two limbs touch, both thinner than the limbs
+   and the torso around them: the medial axis of the torso, short as it may be, must stay.
 
 The rules are applied in turn until nothing changes. All lengths are in voxels.
 """
@@ -131,8 +133,20 @@ def merge_close_junctions(sg: SkeletonGraph, min_length: float) -> int:
         dissolve(sg, u)
 
 
-def break_loops(sg: SkeletonGraph) -> int:
-    """Rule 3: turn every loop into tree branches. Returns the number of loops broken."""
+def _thickness(sg: SkeletonGraph, path: list[int], radius: np.ndarray | None) -> float:
+    """Mean hull radius along an edge's inner voxels (its length when no radius is given)."""
+    if radius is None:
+        return path_length(sg.points[path])
+    inner = path[1:-1] or path
+    return float(radius[inner].mean())
+
+
+def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None) -> int:
+    """Rule 3: turn every loop into tree branches. Returns the number of loops broken.
+
+    ``radius`` (per skeleton voxel, the distance to the hull's surface) picks the branch a loop loses:
+    the thinnest; without it, the shortest.
+    """
     g = sg.graph
     broken = 0
     # loops through a single node: the loop becomes a branch to a new end point at its farthest voxel
@@ -149,25 +163,28 @@ def break_loops(sg: SkeletonGraph) -> int:
         _add_path_edge(sg, u, new, path[: mid + 1])
         broken += 1
         dissolve(sg, u)
-    # loops through several nodes: drop the shortest edge of each cycle until the graph is a forest
+    # loops through several nodes: drop the thinnest (or shortest) edge of each cycle until none is left
     while True:
         simple = nx.Graph()
         for u, v, k, d in g.edges(keys=True, data=True):
+            cost = _thickness(sg, d["path"], radius)
             if simple.has_edge(u, v):  # two parallel paths: a 2-node loop
                 other = simple.edges[u, v]
-                drop = (u, v, k) if d["length"] >= other["length"] else (u, v, other["key"])
+                # the thinner of two parallel paths goes; without radii, the longer (a detour)
+                this_goes = cost <= other["cost"] if radius is not None else cost >= other["cost"]
+                drop = (u, v, k) if this_goes else (u, v, other["key"])
                 g.remove_edge(*drop)
                 broken += 1
                 dissolve(sg, u)
                 dissolve(sg, v)
                 break
-            simple.add_edge(u, v, key=k, length=d["length"])
+            simple.add_edge(u, v, key=k, cost=cost)
         else:
             try:
                 cycle = nx.find_cycle(simple)
             except nx.NetworkXNoCycle:
                 return broken
-            u, v = min(cycle, key=lambda e: simple.edges[e[0], e[1]]["length"])[:2]
+            u, v = min(cycle, key=lambda e: simple.edges[e[0], e[1]]["cost"])[:2]
             g.remove_edge(u, v, simple.edges[u, v]["key"])
             broken += 1
             dissolve(sg, u)
@@ -206,7 +223,7 @@ def simplify(
     for _ in range(max_rounds):
         a = prune_short_branches(sg, prune_length, radius)
         b = merge_close_junctions(sg, merge_length)
-        c = break_loops(sg)
+        c = break_loops(sg, radius)
         counts["pruned"] += a
         counts["merged"] += b
         counts["loops"] += c
