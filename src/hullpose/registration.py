@@ -45,6 +45,7 @@ THIGH = 0.245
 SHANK = 0.246
 FOOT_LENGTH = 0.152
 ANKLE_HEIGHT = 0.039
+SKULL_BASE = 0.025  # the skull base above the middle of the neck
 HEAD_RADIUS = 0.06  # about half the head's breadth (0.11 H) or length
 #: Rule 4 in units of the rough stature ``stature0`` (the longest end-to-end path / 1.15), which
 #: overestimates the stature by about a third (26-connected paths zigzag; arms may be overhead): the
@@ -271,7 +272,16 @@ def register(
     rest = [n for n in others if n not in feet]
     trunk_nodes = set(tree.nodes_on(head, pelvis_node))
     hands = []
-    for n in sorted(rest, key=lambda n: tree.dist(pelvis_node, n), reverse=True):
+
+    def arm_like(n) -> bool:
+        """Whether n's branch leaves the trunk above the pelvis (not a toe or a skirt's edge hanging off the
+        pelvis) and runs on for at least a forearm and hand from there (not a bump on the torso)."""
+        attach = [m for m in tree.nodes_on(head, n) if m in trunk_nodes][-1]
+        above = tree.dist(head, attach) < tree.dist(head, pelvis_node) - 0.1 * stature0
+        return above and tree.dist(attach, n) > 0.15 * stature0
+
+    # arm-like ends first, farthest from the pelvis first; the others only when no arm is left
+    for n in sorted(rest, key=lambda n: (arm_like(n), tree.dist(pelvis_node, n)), reverse=True):
         # a second hand must hang off the trunk on its own branch, not be a finger of the first
         if not hands or set(tree.nodes_on(hands[0], n)) & trunk_nodes:
             hands.append(n)
@@ -340,11 +350,18 @@ def register(
         neck_s = 0.6 * chest_s
         pos[INDEX["neck"]] = _at(trunk, trunk_arc, neck_s)
         conf[INDEX["neck"]] = 0.5
-    # head: the centroid of the hull above the skull base (a little above the neck's middle)
-    skull = neck_s - 0.025 * H / 1.0
-    skull_raw = skull * trunk_arc_raw[-1] / max(trunk_arc[-1], 1e-9)
-    sel = np.asarray(trunk_vox)[trunk_arc_raw <= max(skull_raw, 1.0)]
-    m = np.isin(owner, sel)
+    # head: the centroid of the hull above the skull base (a little above the neck's middle), across the
+    # plane perpendicular to the neck -> head-end direction, within a head's reach of that axis (so that a
+    # hand held to the head or the top of a raised shoulder does not count)
+    axis = trunk[0] - pos[INDEX["neck"]]
+    if np.linalg.norm(axis) > 1e-9:
+        axis /= np.linalg.norm(axis)
+        rel = sub - pos[INDEX["neck"]]
+        along = rel @ axis
+        across = np.linalg.norm(rel - along[:, None] * axis, axis=1)
+        m = (along > SKULL_BASE * H) & (along < 0.25 * H) & (across < 0.09 * H)
+    else:
+        m = np.zeros(len(sub), bool)
     if m.sum() >= 5:
         pos[INDEX["head"]] = sub[m].mean(axis=0)
         conf[INDEX["head"]] = 0.9
@@ -392,18 +409,21 @@ def register(
     forward /= np.linalg.norm(forward)
     right = np.cross(forward, up)
 
-    def side_order(limbs, ref):
-        """(left, right) limb order from the lateral position of their root joints."""
+    def side_order(limbs, ref, reach=None):
+        """(left, right) limb order from the lateral position of their branches.
+
+        The branch as a whole (or its first ``reach`` of arc from the trunk): a proximal joint extrapolated
+        from a crooked limb can cross the midline, and so can a hand (arms cross in front of the body).
+        """
         if len(limbs) < 2:
             return limbs, [None]
-        # the branch as a whole: a proximal joint extrapolated from a crooked limb can cross the midline
-        x = [(l["raw"].mean(axis=0) - ref) @ right for l in limbs]
+        x = [(_near_root(l, reach) - ref) @ right for l in limbs]
         return (limbs if x[0] < x[1] else limbs[::-1]), x
 
     pelvis_ref = trunk[-1]
     chest_ref = _at(trunk, trunk_arc, chest_s)
     legs_lr, _ = side_order(legs, pelvis_ref)
-    arms_lr, _ = side_order(arms, chest_ref)
+    arms_lr, _ = side_order(arms, chest_ref, reach=UPPER_ARM * H)
     limb_conf = min(facing_conf, 1.0)
     for side, leg in zip(("left", "right"), legs_lr):
         for name, key in ((f"{side}_hip", "root"), (f"{side}_knee", "mid1"), (f"{side}_ankle", "mid2"), (f"{side}_foot", "end")):
@@ -481,6 +501,15 @@ def _shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.
         depth = float(np.median(y[near])) if near.any() else 0.0
         out.append(centre + sign * lateral * rp + depth * fp)
     return out
+
+
+def _near_root(limb: dict, reach: float | None) -> np.ndarray:
+    """Mean point of a limb's smoothed branch, or of its first ``reach`` of arc from the trunk."""
+    pts = limb["raw"]
+    if reach is None or len(pts) < 2:
+        return pts.mean(axis=0)
+    arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    return pts[arc <= max(reach, arc[1])].mean(axis=0)
 
 
 def _keep_subtree(sg: SkeletonGraph, tree: "_Tree", ends: list) -> None:
