@@ -72,15 +72,18 @@ def neighbour_lists(skeleton: np.ndarray) -> tuple[np.ndarray, list[list[int]]]:
     pts = voxel_indices(skel)
     if len(pts) == 0:
         return pts, []
+    # Voxels as linear keys in their padded bounding box (sorted: voxel_indices is in C order), neighbours
+    # looked up by binary search. A dense index grid over the box (~100x140x260 for a hull at grid
+    # height 256) costs 5 ms to fill; the skeleton has only ~1000 voxels: 0.3 ms this way.
     lo = pts.min(axis=0) - 1
     shape = pts.max(axis=0) - lo + 2
-    index = np.full(tuple(shape), -1, np.int64)
-    local = pts - lo
-    index[tuple(local.T)] = np.arange(len(pts))
+    strides = np.array([shape[1] * shape[2], shape[2], 1], np.int64)
+    keys = (pts - lo) @ strides
     src, dst = [], []
     for off in _OFFSETS:
-        q = index[tuple((local + off).T)]
-        has = np.flatnonzero(q >= 0)
+        want = keys + int(np.asarray(off) @ strides)
+        q = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
+        has = np.flatnonzero(keys[q] == want)
         src.append(has)
         dst.append(q[has])
     src_all, dst_all = np.concatenate(src), np.concatenate(dst)

@@ -45,6 +45,8 @@ THIGH = 0.245
 SHANK = 0.246
 FOOT_LENGTH = 0.152
 ANKLE_HEIGHT = 0.039
+#: Hull points farther than this (fraction of stature) from a hand's or foot's skeleton are not its own.
+OWNER_REACH = 0.15
 SKULL_BASE = 0.025  # the skull base above the middle of the neck
 HEAD_RADIUS = 0.06  # about half the head's breadth (0.11 H) or length
 #: Rule 4 in units of the rough stature ``stature0`` (the longest end-to-end path / 1.15), which
@@ -179,12 +181,18 @@ def _sphere_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
 
 def surface_voxels(occ: np.ndarray) -> np.ndarray:
     """Indices (N, 3) of occupied voxels with a 6-neighbour outside."""
-    p = np.pad(occ, 1)
-    c = p[1:-1, 1:-1, 1:-1]
-    interior = c & p[2:, 1:-1, 1:-1] & p[:-2, 1:-1, 1:-1]
-    interior &= p[1:-1, 2:, 1:-1] & p[1:-1, :-2, 1:-1]
-    interior &= p[1:-1, 1:-1, 2:] & p[1:-1, 1:-1, :-2]
-    return voxel_indices(c & ~interior)
+    o = np.ascontiguousarray(occ, dtype=bool)
+    inner = o.copy()  # in-place shifted ANDs: no padded copy of the grid
+    inner[1:] &= o[:-1]
+    inner[:-1] &= o[1:]
+    inner[:, 1:] &= o[:, :-1]
+    inner[:, :-1] &= o[:, 1:]
+    inner[:, :, 1:] &= o[:, :, :-1]
+    inner[:, :, :-1] &= o[:, :, 1:]
+    inner[[0, -1]] = False  # beyond the grid's faces is outside
+    inner[:, [0, -1]] = False
+    inner[:, :, [0, -1]] = False
+    return voxel_indices(o & ~inner)
 
 
 def register(
@@ -207,7 +215,7 @@ def register(
     if len(sg.points) == 0:
         return Registration(kp, "the skeleton is empty")
     surf = surface_voxels(hull.occupancy)
-    surf_tree = cKDTree(surf)
+    surf_tree = cKDTree(surf, balanced_tree=False, compact_nodes=False)  # 2x faster to build; as fast to query
     radius = surf_tree.query(sg.points, k=1)[0]
     counts = simplify(sg, prune_length=params.prune_voxels * scale, merge_length=params.merge_voxels * scale, radius=radius)
     notes = [f"graph: {counts['pruned']} short branches pruned, {counts['merged']} junctions merged, {counts['loops']} loops broken"]
@@ -303,16 +311,25 @@ def register(
     stature = (float(np.mean(path_len)) + head_depth) / (1 - ANKLE_HEIGHT + 0.7 * FOOT_LENGTH)
     H = stature
 
-    # hull points (subsampled) assigned to their nearest skeleton voxel of the tree, for part centroids
-    keep_vox = sorted({v for _, _, d in g.edges(data=True) for v in d["path"]})
+    # hull points (subsampled) owned by their nearest skeleton voxel of the tree, for part centroids
+    keep_vox = np.array(sorted({v for _, _, d in g.edges(data=True) for v in d["path"]}))
     skel_tree = cKDTree(sg.points[keep_vox])
-    owner = np.asarray(keep_vox)[skel_tree.query(sub, k=1)[1]]
+    reach = OWNER_REACH * H
 
     def centroid_near(path_vox: list[int], arc: np.ndarray, s_from: float) -> np.ndarray | None:
-        """Centroid of the hull voxels owned by the part of a (raw voxel) path beyond arc length s_from."""
+        """Centroid of the hull voxels owned by the part of a (raw voxel) path beyond arc length s_from.
+
+        Only hull points within ``reach`` of the part's bounding box are looked at (a hand or a foot owns
+        nothing farther away): a tenth of the nearest-neighbour queries of assigning every hull point.
+        """
         sel = np.asarray(path_vox)[arc >= s_from]
-        m = np.isin(owner, sel)
-        return sub[m].mean(axis=0) if m.sum() >= 5 else None
+        if sel.size == 0:
+            return None
+        p = sg.points[sel]
+        box = np.all((sub >= p.min(axis=0) - reach) & (sub <= p.max(axis=0) + reach), axis=1)
+        cand = sub[box]
+        m = np.isin(keep_vox[skel_tree.query(cand, k=1)[1]], sel) if len(cand) else np.zeros(0, bool)
+        return cand[m].mean(axis=0) if m.sum() >= 5 else None
 
     def raw(path_vox: list[int]) -> tuple[np.ndarray, np.ndarray]:
         p = sg.path_points(path_vox)
