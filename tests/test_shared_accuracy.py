@@ -1,0 +1,52 @@
+"""Accuracy of the whole per-frame pipeline on a few frames of the shared captures (regression guard).
+
+Each case is a frame where an earlier version of a registration rule went wrong:
+
+* wave_video: loops of the hull near the chest, where cutting the loop's shortest branch instead of its
+  thinnest routed the trunk through a detour (stature 2.2 m, hips half a metre off);
+* kick 30: a split toe of the raised foot taken as the second hand;
+* raise_hands_rgb 9, wave_video 12, 33: hands level with the head, or a ridge on the torso, taken as the head.
+
+The bounds are loose (the README's table has the measured numbers); they fail when a rule breaks, not
+when a joint moves by a centimetre. Skipped without ../shared/data.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hullpose.capture import open_capture
+from hullpose.keypoints import INDEX, read_keypoints
+from hullpose.pipeline import Reconstructor
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"shared data not found at {DATA}")
+
+CASES = [("walk", 0), ("walk", 30), ("wave_video", 3), ("wave_video", 9), ("wave_video", 12), ("wave_video", 30), ("wave_video", 33), ("kick", 30), ("raise_hands_rgb", 9), ("run_4cam", 0)]
+
+
+@pytest.fixture(scope="module")
+def reconstructors():
+    return {}
+
+
+def _frame(reconstructors, name: str, frame: int):
+    if name not in reconstructors:
+        reconstructors[name] = Reconstructor(open_capture(DATA / name))
+    result = reconstructors[name].keypoints(frame)
+    frames, gt, _ = read_keypoints(DATA / name / "gt" / "keypoints3d.json")
+    return result, gt[list(frames).index(frame)]
+
+
+@pytest.mark.parametrize("name,frame", CASES)
+def test_frame_is_registered_within_bounds(reconstructors, name, frame):
+    result, gt = _frame(reconstructors, name, frame)
+    assert result.status == "ok", result.reason
+    err = np.linalg.norm(result.keypoints[:, :3] - gt[:, :3], axis=1) * 1000  # metres -> mm
+    assert err.mean() < 80, f"MPJPE {err.mean():.0f} mm"
+    for part in ("head", "left_hand", "right_hand", "left_foot", "right_foot", "pelvis"):
+        assert err[INDEX[part]] < 150, f"{part}: {err[INDEX[part]]:.0f} mm"
