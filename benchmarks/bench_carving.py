@@ -7,7 +7,7 @@ On the shared captures (``../shared/data``: the 8-camera ``walk``, ``jumping_jac
 
 Columns
 -------
-bbox ms        :func:`hullpose.volume.bounding_box` (frustum intersection, a small LP; single-threaded scipy)
+bbox ms        :func:`hullpose.volume.bounding_box` (silhouette rectangles, frustum polytope by one LP + qhull)
 carve ms 1T    :func:`hullpose.carving.carve` on the grid ``visual_hull`` chose, numba limited to 1 thread
 carve ms NT    the same with all numba threads (``numba.config.NUMBA_NUM_THREADS``)
 hull ms NT     :func:`hullpose.carving.visual_hull` end to end (box, grid, mask preparation, carving), all threads
