@@ -439,7 +439,7 @@ def register(
 
     pelvis_ref = trunk[-1]
     chest_ref = _at(trunk, trunk_arc, chest_s)
-    legs_lr, _ = side_order(legs, pelvis_ref)
+    legs_lr, _ = side_order(legs, pelvis_ref, reach=THIGH * H)
     arms_lr, _ = side_order(arms, chest_ref, reach=UPPER_ARM * H)
     limb_conf = min(facing_conf, 1.0)
     for side, leg in zip(("left", "right"), legs_lr):
