@@ -265,7 +265,12 @@ def register(
     if len(others) < 2:
         return Registration(kp, "only one end point besides the head: the legs cannot be told apart", notes, sg)
     pool = [n for n in extremities if n != head]
-    pool = sorted(pool if len(pool) >= 2 else others, key=lambda n: tree.dist(head, n), reverse=True)[:6]
+    pool = sorted(pool if len(pool) >= 2 else others, key=lambda n: tree.dist(head, n), reverse=True)[:8]
+    # how far each end is above the hull's lowest point (the floor, most of the time): half a voxel of
+    # height costs as much as a voxel of later parting, so the pair of ends nearest the floor wins where
+    # the geodesic cues are close (hands by the knees in a deep squat, a dancer's arm swept low)
+    floor_h = float((sub @ up).min())
+    lift = {n: float(pts_of[n] @ up) - floor_h for n in pool}
     best, best_score = None, -np.inf
     for i, a in enumerate(pool):
         for b in pool[i + 1 :]:
@@ -274,6 +279,7 @@ def register(
             d_split = tree.dist(head, split)
             legs_long = min(tree.dist(split, a), tree.dist(split, b)) > 0.25 * stature0
             score = d_split + 0.25 * (tree.dist(head, a) + tree.dist(head, b)) + (0 if legs_long else -10 * stature0)
+            score -= 0.5 * (lift[a] + lift[b])  # feet stand on the floor; hands rarely reach it
             if score > best_score:
                 best, best_score = (a, b, split), score
     feet, pelvis_node = [best[0], best[1]], best[2]
