@@ -45,6 +45,9 @@ THIGH = 0.245
 SHANK = 0.246
 FOOT_LENGTH = 0.152
 ANKLE_HEIGHT = 0.039
+#: Shoulder-joint centres to hip-joint centres: acromion height 0.818 H, the gleno-humeral centre about
+#: 0.03 H below it, hip joints at the greater trochanters' height 0.53 H.
+TRUNK = 0.26
 #: Hull points farther than this (fraction of stature) from a hand's or foot's skeleton are not its own.
 OWNER_REACH = 0.15
 SKULL_BASE = 0.025  # the skull base above the middle of the neck
@@ -465,6 +468,17 @@ def register(
         for side, p_sh in zip(("left", "right"), shoulders):
             pos[INDEX[f"{side}_shoulder"]] = p_sh
             conf[INDEX[f"{side}_shoulder"]] = 0.7 * limb_conf
+    # hips: the thigh-axis extrapolations are noisy (a thigh branch bends into the torso's medial axis,
+    # and the stature scales their length), the trunk is rigid: move both hips by half the difference
+    # between their midpoint and the point a trunk's length below the shoulders' midpoint
+    il, ir, isl, isr = (INDEX[k] for k in ("left_hip", "right_hip", "left_shoulder", "right_shoulder"))
+    if min(conf[il], conf[ir], conf[isl], conf[isr]) > 0:
+        hips_mid, shoulders_mid = (pos[il] + pos[ir]) / 2, (pos[isl] + pos[isr]) / 2
+        axis = shoulders_mid - hips_mid
+        if np.linalg.norm(axis) > 1e-9:
+            shift = 0.5 * (shoulders_mid - TRUNK * H * axis / np.linalg.norm(axis) - hips_mid)
+            pos[il] += shift
+            pos[ir] += shift
     # chest and pelvis: midpoints of the shoulders and hips (the model's definition)
     for mid, (a, b), fallback in (("chest", ("left_shoulder", "right_shoulder"), chest_ref), ("pelvis", ("left_hip", "right_hip"), pelvis_ref)):
         ia, ib = INDEX[a], INDEX[b]
