@@ -2,7 +2,8 @@
 
 Volumes, in order of preference:
 
-* ``--npz FILE...``: files holding an ``occupancy`` array (boolean, [x, y, z]);
+* ``--npz FILE...``: files holding an ``occupancy`` or a ``hull`` array (boolean, [x, y, z]), e.g. the
+  pipeline's cached hulls ``/tmp/cache/base_<capture>_<frame>.npz``;
 * else hulls carved from the shared captures (walk, jumping_jacks, squat, kick; frame 0, grid height 256) by
   ``hullpose.pipeline.carve_frame`` when it is importable;
 * else synthetic stick figures of capsules at human size (256 voxels tall), in four poses.
@@ -69,9 +70,15 @@ def stick_figure(pose: float, height: int = 256) -> np.ndarray:
     return vol
 
 
+def occupancy_of(path: Path) -> np.ndarray:
+    with np.load(path) as d:
+        key = "occupancy" if "occupancy" in d.files else "hull"
+        return d[key].astype(bool)
+
+
 def load_volumes(npz: list[Path]) -> tuple[str, list[tuple[str, np.ndarray]]]:
     if npz:
-        return "npz files", [(f.stem, np.load(f)["occupancy"].astype(bool)) for f in npz]
+        return "npz files", [(f.stem, occupancy_of(f)) for f in npz]
     try:
         from hullpose.pipeline import carve_frame  # written in parallel; may not exist yet
     except ImportError as exc:
@@ -100,7 +107,9 @@ def timed(fn, vol: np.ndarray, repeats: int) -> tuple[float, np.ndarray]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--npz", type=Path, nargs="+", default=[], help="volumes: .npz files with an 'occupancy' array")
+    ap.add_argument(
+        "--npz", type=Path, nargs="+", default=[], help="volumes: .npz files with an 'occupancy' or 'hull' array"
+    )
     ap.add_argument("--repeats", type=int, default=5, help="timed runs per method and volume (median reported)")
     ap.add_argument("--skimage-repeats", type=int, default=3, help="timed runs of skimage (slow: ~seconds each)")
     ap.add_argument("--no-skimage", action="store_true", help="skip skimage.morphology.skeletonize")

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numba import njit
 from scipy import ndimage as ndi
 from skimage.measure import euler_number
 
@@ -401,3 +402,169 @@ def test_fixed_voxels_are_kept_with_a_branch_to_them():
 def test_fixed_must_match_the_volume_shape():
     with pytest.raises(ValueError, match="fixed"):
         thin(np.ones((4, 4, 4), bool), fixed=np.ones((3, 3, 3), bool))
+
+
+# --- the optimised kernel against a plain statement of the algorithm ------------------------------------------
+
+
+@njit
+def reference_thin_flat(img, ny, nz, dir_sets, fixed, fewest_first):
+    """The thinning as first written, kept as the specification of its exact result: 0/1 voxels, the 27
+    neighbours read one by one (x-fastest bits), list membership and anchors in separate arrays, the
+    flood-fill simple test. Same arguments as ``kernels.thin_flat`` without the table; modifies `img`."""
+    off = kernels.neighbour_offsets(ny, nz)
+    off6 = np.array([1, -1, nz, -nz, ny * nz, -ny * nz])  # U, D, N, S, E, W
+    n = img.size
+    in_list = np.zeros(n, dtype=np.uint8)
+    cand = np.empty(n, dtype=np.int64)
+    ncand = 0
+    for i in range(n):
+        if img[i] and min([img[i + o] for o in off6]) == 0:
+            cand[ncand] = i
+            ncand += 1
+            in_list[i] = 1
+    marked = np.empty(n, dtype=np.int64)
+    counts = np.empty(n, dtype=np.int64)
+    visit = np.empty(n, dtype=np.int64)
+    while True:
+        deleted = 0
+        for dirs in dir_sets:
+            nmarked = 0
+            keep = 0
+            for j in range(ncand):
+                i = cand[j]
+                if img[i] == 0:
+                    in_list[i] = 0
+                    continue
+                cand[keep] = i
+                keep += 1
+                border = False
+                for d in range(6):
+                    border |= (dirs >> d) & 1 == 1 and img[i + off6[d]] == 0
+                if not border or (fixed.size and fixed[i]):
+                    continue
+                m = 0
+                for k in range(27):
+                    if k != 13 and img[i + off[k]]:
+                        m |= 1 << k
+                c = 0
+                for k in range(27):
+                    c += (m >> k) & 1
+                if c != 1 and kernels.is_simple_pattern(m):
+                    marked[nmarked] = i
+                    counts[nmarked] = c
+                    nmarked += 1
+            ncand = keep
+            nvisit = 0
+            for c in range(28) if fewest_first else range(1):  # stable: by count, ties in list order
+                for j in range(nmarked):
+                    if counts[j] == c or not fewest_first:
+                        visit[nvisit] = marked[j]
+                        nvisit += 1
+            for j in range(nvisit):
+                i = visit[j]
+                m = 0
+                c = 0
+                for k in range(27):
+                    if k != 13 and img[i + off[k]]:
+                        m |= 1 << k
+                        c += 1
+                if c == 1 or not kernels.is_simple_pattern(m):
+                    continue
+                img[i] = 0
+                deleted += 1
+                for d in range(6):
+                    q = i + off6[d]
+                    if img[q] and not in_list[q]:
+                        cand[ncand] = q
+                        ncand += 1
+                        in_list[q] = 1
+        if deleted == 0:
+            return
+
+
+def dir_sets_of(method: str) -> np.ndarray:
+    return np.array([sum(1 << kernels.DIRECTIONS.index(d) for d in dirs) for dirs in METHODS[method]], np.int64)
+
+
+def assert_same_as_reference(vol: np.ndarray, fixed: np.ndarray | None, method: str) -> None:
+    work = np.pad(vol.astype(np.uint8), 1)
+    pin = np.zeros(0, np.uint8) if fixed is None else np.pad(fixed.astype(np.uint8), 1).reshape(-1)
+    ref = work.copy()
+    reference_thin_flat(ref.reshape(-1), *work.shape[1:], dir_sets_of(method), pin, True)
+    assert np.array_equal(thin(vol, method=method, fixed=fixed), ref[1:-1, 1:-1, 1:-1].astype(bool))
+    for fewest_first in (True, False):
+        ref = work.copy()
+        reference_thin_flat(ref.reshape(-1), *work.shape[1:], dir_sets_of(method), pin, fewest_first)
+        got = work.copy()
+        table = thinning.simple_table()
+        kernels.thin_flat(got.reshape(-1), *work.shape[1:], dir_sets_of(method), table, pin, fewest_first)
+        assert np.array_equal(got, ref)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.one_of(random_volumes, structured_volumes), st.sampled_from(METHOD_NAMES), st.integers(0, 2**32 - 1))
+def test_kernel_is_identical_to_the_reference(vol, method, seed):
+    fixed = np.random.default_rng(seed).random(vol.shape) < 0.02 if seed % 2 else None
+    assert_same_as_reference(vol, fixed, method)
+
+
+@pytest.mark.parametrize("method", METHOD_NAMES)
+def test_kernel_is_identical_to_the_reference_on_a_stick_figure(method):
+    vol = stick_figure()
+    fixed = np.zeros_like(vol)
+    fixed[22, 8, 57] = fixed[6, 8, 4] = True  # top of the head, a foot
+    assert_same_as_reference(vol, None, method)
+    assert_same_as_reference(vol, fixed, method)
+
+
+def _transposed_chunks() -> np.ndarray:
+    """For each 9-bit chunk q (bits 9q..9q+8) of a 27-bit pattern, the x <-> z transposed bits of its values."""
+    out = np.zeros((3, 512), dtype=np.int64)
+    for q in range(3):
+        for v in range(512):
+            for b in range(9):
+                if (v >> b) & 1:
+                    k = 9 * q + b
+                    a, bb, c = k % 3, (k // 3) % 3, k // 9
+                    out[q, v] |= 1 << (c + 3 * bb + 9 * a)
+    return out
+
+
+@njit
+def _table_transpose_mismatches(table, chunks):
+    bad = 0
+    for idx in range(1 << 26):
+        m = (idx & 0x1FFF) | ((idx >> 13) << 14)
+        t = chunks[0, m & 511] | chunks[1, (m >> 9) & 511] | chunks[2, m >> 18]
+        tidx = (t & 0x1FFF) | ((t >> 14) << 13)
+        bad += ((table[idx >> 3] >> (idx & 7)) & 1) != ((table[tidx >> 3] >> (tidx & 7)) & 1)
+    return bad
+
+
+def test_table_is_symmetric_under_the_x_z_transposition():
+    # The kernel packs neighbourhoods z-fastest and looks them up in the x-fastest table: exact iff the
+    # table is invariant under transposing x and z, checked here over all 2^26 patterns.
+    assert _table_transpose_mismatches(thinning.simple_table(), _transposed_chunks()) == 0
+
+
+def test_row_codes_and_initial_candidates():
+    vol = blobs(3, shape=(14, 11, 9), n=6)
+    vol[0, 0, 0] = vol[-1, -1, -1] = True  # the box is the whole array
+    fixed = np.random.default_rng(0).random(vol.shape) < 0.1
+    u8 = vol.view(np.uint8)
+    lo, hi, ext = kernels.bounding_box(u8)
+    assert lo.tolist() == [0, 0, 0] and hi.tolist() == list(vol.shape)
+    code, nfg = kernels.codes_from_volume(u8, fixed.view(np.uint8), lo, hi, ext)
+    p = np.pad(vol, 1).astype(np.uint8)
+    expected = np.zeros_like(p)
+    expected[:, :, 1:] |= p[:, :, :-1]  # bit 0: the voxel below (z - 1)
+    expected[:, :, :] |= p << 1  # bit 1: the voxel itself
+    expected[:, :, :-1] |= p[:, :, 1:] << 2  # bit 2: the voxel above (z + 1)
+    expected[1:-1, 1:-1, 1:-1] |= ((fixed & vol) * kernels.FIXED).astype(np.uint8)
+    assert nfg == vol.sum()
+    assert np.array_equal(code.reshape(p.shape), expected)
+    cand, ncand = kernels.initial_candidates(code, p.shape[1], p.shape[2], nfg, lo, hi, ext)
+    border = vol & ~ndi.binary_erosion(np.pad(vol, 1), FACE)[1:-1, 1:-1, 1:-1]
+    assert np.array_equal(cand[:ncand], np.flatnonzero(np.pad(border, 1)))
+    assert np.array_equal((code.reshape(p.shape) & kernels.IN_LIST) > 0, np.pad(border, 1))

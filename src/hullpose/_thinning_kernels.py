@@ -2,13 +2,14 @@
 
 Conventions
 -----------
-Volumes are C-contiguous ``uint8`` arrays indexed ``[x, y, z]`` (z up), 1 = foreground, 0 = background, and
-the kernels that walk a volume require a one-voxel background border (the wrapper crops and pads), so that
-every neighbour of a foreground voxel is a valid index. Kernels work on the flat view: voxel ``(x, y, z)`` is
-at ``(x * ny + y) * nz + z``.
+Volumes are C-contiguous ``uint8`` arrays indexed ``[x, y, z]`` (z up), 1 = foreground, 0 = background. The
+kernels that walk a flat volume require a one-voxel background border, so that every neighbour of a
+foreground voxel is a valid index: voxel ``(x, y, z)`` is at ``(x * ny + y) * nz + z``. :func:`thin_volume`
+crops to the foreground's bounding box and pads it itself.
 
 The 3x3x3 neighbourhood of a point is a 27-bit integer: offset ``(a, b, c)`` in ``{-1, 0, 1}^3`` along
-``(x, y, z)`` is bit ``k = (a + 1) + 3 (b + 1) + 9 (c + 1)``; the centre is bit 13.
+``(x, y, z)`` is bit ``k = (a + 1) + 3 (b + 1) + 9 (c + 1)``; the centre is bit 13. (The thinning loop packs
+it z-fastest instead, which the same table answers: see "thinning" below.)
 
 Simple-point test: design choice
 --------------------------------
@@ -22,18 +23,23 @@ Deleting ``p`` preserves topology (26-connected foreground, 6-connected backgrou
 :func:`is_simple_pattern` decides both by flood fill on the bit pattern itself: a 26-dilation of a 27-bit set
 is six shifts and masks (separable along x, y, z) and a 6-dilation seven, so a fill is a few iterations of a
 few integer operations. Thinning itself looks the answer up in a 2^26-bit table (8 MiB) built from that
-function, because it measured faster. Measured on this machine (2-core AMD EPYC, 32 MiB L3, numba 0.68), on
-capsule stick figures 256 voxels tall (~345k voxels, the benchmark's fallback volumes):
+function, because it measured faster. Measured on this machine (2-core Intel Xeon VM, 2 MiB L2 per core,
+numba 0.68) on the cached walk_0 hull (215k voxels):
 
-* one test on real surface patterns (shuffled): 17 ns by flood fill, 1.9 ns by table look-up;
-* a whole 2-subiteration thinning: ~47 ms (flood fill) vs ~38 ms (table), median of 9 (the rest is reading
-  the 26 neighbours, the candidate lists and the deletions);
-* building the table: 0.75 s (plus ~1 s of numba compilation the first time), so it is built once and cached
-  on disk (see :func:`hullpose.thinning.simple_table`); loading it takes ~20 ms, once per process.
+* one test on the hull's real patterns (shuffled): 18.6 ns by flood fill, 1.1 ns by table look-up; the
+  patterns met touch only ~4k of the table's 64-byte lines (~270 KB), so the table stays in cache and a
+  smaller (symmetry-reduced) table would gain nothing;
+* a whole 2-subiteration thinning: 18.6 ms (flood fill) vs 11.8 ms (table), median of 12;
+* building the table: ~1 s (plus ~1 s of numba compilation the first time), so it is built once and cached
+  on disk (see :func:`hullpose.thinning.simple_table`); loading and checking it takes ~7 ms, once per process.
 
-An earlier version that read the neighbours with a branch per voxel spent most of its time in mispredicted
-branches, and there the table gained nothing; the branch-free read in :func:`_pattern` halved the run time
-and made the test itself the next cost worth removing.
+Speed of the thinning loop
+--------------------------
+The loop (:func:`thin_codes`) took 80 ms on walk_0 before the changes below, and takes ~9 ms (plus ~3 ms of
+cropping, set-up and write-back in :func:`thin_volume`): by far the largest gain came from allocating the
+lists once (see :func:`thin_codes`), then from the row-code volume and from branch-free marking. Tried and
+dropped, each within 2-7 %: software prefetch of the next candidates, a hardware popcount intrinsic, face
+tests read from the pattern instead of before it, a vectorised two-pass initial border scan (slower).
 """
 
 from __future__ import annotations
@@ -228,14 +234,149 @@ def _simple(table, m):
     return ((table[idx >> 3] >> (idx & 7)) & 1) != 0
 
 
+# --- thinning ---------------------------------------------------------------------------------------------
+#
+# The thinning loop works on a "row code" volume rather than on the 0/1 volume: byte i holds
+#
+#   bits 0-2  the foreground bits of voxels i-1, i, i+1, i.e. of the z-row of 3 centred on i (ROW_BITS; bit 1,
+#             FG, is voxel i itself),
+#   bit 3     whether voxel i is in the candidate list (IN_LIST),
+#   bit 4     whether voxel i is fixed (FIXED).
+#
+# A neighbourhood is then 9 loads (one per (x, y) row) instead of 27, and the list membership and the anchors
+# live in the voxels' own cache lines instead of two more volume-sized arrays. The 9 rows are packed z-fastest:
+# offset (a, b, c) is bit (c+1) + 3 (b+1) + 9 (a+1), which is the documented x-fastest pattern of the
+# neighbourhood transposed (x <-> z). The transposition is a symmetry of the cube, so a pattern is simple iff
+# its transpose is, and the same table (and the same :func:`is_simple_pattern`) answers for either bit order;
+# the neighbour count is the same too (tests/test_thinning.py checks the table's symmetry exhaustively).
+
+ROW_BITS = 7
+FG = 2
+IN_LIST = 8
+FIXED = 16
+
+
 @njit(cache=True)
-def thin_flat(img, ny, nz, dir_sets, table, fixed, fewest_first=True):
-    """Hybrid (mark in parallel, then delete sequentially) directional thinning, in place.
+def bounding_box(vol):
+    """Foreground bounding box of a 0/1 uint8 volume, and the foreground's z-extent on every (x, y) row.
+
+    Returns ``(lo, hi, ext)``: int64 arrays of 3 (``hi`` exclusive; ``hi[0] == 0`` if there is no foreground)
+    and an (X, Y, 2) int32 array of the first and one-past-the-last foreground z of each row (0, 0 if none),
+    so that the later passes visit only the rows' foreground extents, not the whole box.
+    """
+    nx, ny, nz = vol.shape
+    lo = np.array([nx, ny, nz], dtype=np.int64)
+    hi = np.zeros(3, dtype=np.int64)
+    ext = np.zeros((nx, ny, 2), dtype=np.int32)
+    for x in range(nx):
+        for y in range(ny):
+            acc = 0
+            for z in range(nz):  # branch-free: most rows are empty
+                acc |= vol[x, y, z]
+            if acc == 0:
+                continue
+            z0 = 0
+            while vol[x, y, z0] == 0:
+                z0 += 1
+            z1 = nz
+            while vol[x, y, z1 - 1] == 0:
+                z1 -= 1
+            ext[x, y, 0] = z0
+            ext[x, y, 1] = z1
+            lo[0] = min(lo[0], x)
+            hi[0] = x + 1
+            lo[1] = min(lo[1], y)
+            hi[1] = max(hi[1], y + 1)
+            lo[2] = min(lo[2], z0)
+            hi[2] = max(hi[2], z1)
+    return lo, hi, ext
+
+
+@njit(cache=True)
+def codes_from_volume(vol, fixed, lo, hi, ext):
+    """The row-code volume (flat) of the box ``lo:hi`` of a 0/1 uint8 volume, padded with one voxel of
+    background on every side (so that every neighbour of a foreground voxel is a valid index), and its
+    foreground count. `ext` is from :func:`bounding_box`; `fixed` (nonzero = anchor, `vol`'s shape) may be
+    empty.
+    """
+    by, bz = hi[1] - lo[1], hi[2] - lo[2]
+    py, pz = by + 2, bz + 2
+    code = np.zeros((hi[0] - lo[0] + 2) * py * pz, dtype=np.uint8)
+    nfg = 0
+    for x in range(lo[0], hi[0]):
+        for y in range(lo[1], hi[1]):
+            z0, z1 = ext[x, y, 0], ext[x, y, 1]
+            if z0 == z1:
+                continue
+            d = ((x - lo[0] + 1) * py + (y - lo[1] + 1)) * pz + 1 - lo[2]  # code index of source voxel (x, y, 0)
+            # One store per voxel from a running (previous, current, next) triple: 0.9 ms on kick_30, where
+            # OR-ing every voxel into its three codes over whole rows took 5.3 ms (chained read-modify-writes).
+            code[d + z0 - 1] = 4
+            code[d + z1] = 1
+            prev = 0
+            cur = 1  # vol[x, y, z0] is foreground
+            for z in range(z0, z1):
+                nxt = np.uint8(vol[x, y, z + 1] != 0) if z + 1 < z1 else np.uint8(0)
+                code[d + z] = prev | (cur << 1) | (nxt << 2)
+                nfg += cur
+                prev = cur
+                cur = nxt
+            if fixed.size:
+                for z in range(z0, z1):
+                    if fixed[x, y, z] and vol[x, y, z]:
+                        code[d + z] |= FIXED
+    return code, nfg
+
+
+@njit(cache=True)
+def initial_candidates(code, ny, nz, nfg, lo, hi, ext):
+    """The border points (foreground voxels with a background 6-neighbour) of a row-code volume in
+    flat-index order, flagged IN_LIST in `code`; returns ``(cand, ncand)``, ``cand`` sized ``nfg + 1`` for
+    :func:`thin_codes`. Branch-free within the rows' foreground extents (`ext`, `lo`, `hi` as for
+    :func:`codes_from_volume`; `ny`, `nz` are the padded sizes).
+    """
+    cand = np.empty(nfg + 1, dtype=np.int32)
+    ncand = 0
+    sx = ny * nz
+    for x in range(lo[0], hi[0]):
+        for y in range(lo[1], hi[1]):
+            z0, z1 = ext[x, y, 0], ext[x, y, 1]
+            d = ((x - lo[0] + 1) * ny + (y - lo[1] + 1)) * nz + 1 - lo[2]
+            for i in range(d + z0, d + z1):
+                c = code[i]
+                inner = c & code[i + nz] & code[i - nz] & code[i + sx] & code[i - sx]
+                flag = ((c >> 1) & 1) & (1 - (((c & 5) == 5) & ((inner >> 1) & 1)))
+                cand[ncand] = i
+                ncand += flag
+                code[i] = c | (flag << 3)
+    return cand, ncand
+
+
+@njit(cache=True, inline="always")
+def _pattern_zx(code, i, nz, sx):
+    # The z-fastest 26-neighbourhood (centre bit cleared) from the 9 row codes around i; sx = ny * nz.
+    m = (
+        np.int64(code[i - sx - nz] & ROW_BITS)
+        | np.int64(code[i - sx] & ROW_BITS) << 3
+        | np.int64(code[i - sx + nz] & ROW_BITS) << 6
+        | np.int64(code[i - nz] & ROW_BITS) << 9
+        | np.int64(code[i] & ROW_BITS) << 12
+        | np.int64(code[i + nz] & ROW_BITS) << 15
+        | np.int64(code[i + sx - nz] & ROW_BITS) << 18
+        | np.int64(code[i + sx] & ROW_BITS) << 21
+        | np.int64(code[i + sx + nz] & ROW_BITS) << 24
+    )
+    return m & N26_MASK
+
+
+@njit(cache=True)
+def thin_codes(code, ny, nz, dir_sets, table, cand, ncand, fewest_first=True):
+    """Hybrid (mark in parallel, then delete sequentially) directional thinning of a row-code volume, in place.
 
     Parameters
     ----------
-    img : (V,) ndarray of uint8
-        Flat padded volume, modified in place.
+    code : (V,) ndarray of uint8
+        Flat padded row-code volume (see above), modified in place: FG bits are cleared as voxels go.
     ny, nz : int
         Sizes of the padded volume along y and z.
     dir_sets : (S,) ndarray of int64
@@ -244,8 +385,9 @@ def thin_flat(img, ny, nz, dir_sets, table, fixed, fewest_first=True):
     table : (2**23,) ndarray of uint8, or empty
         The bit table of simple patterns (:func:`build_simple_table`); if empty, simple points are tested
         directly with :func:`is_simple_pattern` (same results, slower).
-    fixed : (V,) ndarray of uint8, or empty
-        Nonzero where a voxel must never be deleted (anchor points: the skeleton keeps a branch to each).
+    cand : (nfg + 1,) ndarray of int32
+        The initial candidates (:func:`initial_candidates`) in ``cand[:ncand]``; used as the working list.
+    ncand : int
     fewest_first : bool
         Visit the marked points of a subiteration in increasing order of their number of foreground
         26-neighbours (counted when marked; ties in list order) rather than in list order. See below.
@@ -257,6 +399,11 @@ def thin_flat(img, ny, nz, dir_sets, table, fixed, fewest_first=True):
 
     Notes
     -----
+    Each subiteration scans the candidate list (initially the border points in flat-index order; the face
+    neighbours of deleted points are appended as they go, and deleted points are dropped at the next scan),
+    marks the border points for its directions that are simple and not end points, then visits the marked
+    points and deletes each that is still simple and not an end point.
+
     The order in which the marked points are re-checked and deleted is free in the method, and it matters:
     a point whose neighbours are deleted before it may be left with a single neighbour, i.e. become an end
     point and seed a spurious branch. Visiting the most protruding points (fewest neighbours) first deletes
@@ -265,80 +412,65 @@ def thin_flat(img, ny, nz, dir_sets, table, fixed, fewest_first=True):
     208 spurious end points on 21 volumes in list order and 117 on 13 fewest-first (a dynamic order, updated
     as neighbours go, did no better); the 6-subiteration scheme left none either way. The counting sort
     costs a few per cent.
+
+    Every voxel is in the list at most once and only foreground voxels join it, so no list outgrows the
+    foreground count and all are allocated once. (An earlier version grew them by doubling inside the loops;
+    re-binding an array variable there made numba pay reference counting on every iteration, which was 51
+    of its 80 ms on the walk_0 hull.) Once a candidate is known to be a live border point, the rest of its
+    test is branch-free, as is the appending of a deleted point's face neighbours: their outcomes are
+    unpredictable, and a 0/1 flag that advances the output index is cheaper than a mispredicted branch.
     """
-    off = neighbour_offsets(ny, nz)
+    sx = ny * nz
     off6 = np.empty(6, dtype=np.int64)
     off6[0] = 1  # U: +z
     off6[1] = -1  # D: -z
     off6[2] = nz  # N: +y
     off6[3] = -nz  # S: -y
-    off6[4] = ny * nz  # E: +x
-    off6[5] = -ny * nz  # W: -x
+    off6[4] = sx  # E: +x
+    off6[5] = -sx  # W: -x
+    # Per subiteration, the offsets of its directions' face neighbours.
+    dir_off = np.zeros((dir_sets.size, 6), dtype=np.int64)
+    dir_n = np.zeros(dir_sets.size, dtype=np.int64)
+    for s in range(dir_sets.size):
+        for d in range(6):
+            if (dir_sets[s] >> d) & 1:
+                dir_off[s, dir_n[s]] = off6[d]
+                dir_n[s] += 1
 
-    n = img.size
-    in_list = np.zeros(n, dtype=np.uint8)  # 1 while a voxel is in the candidate list
-
-    # Candidates: foreground voxels with a background 6-neighbour (border points for some direction).
-    cap = 1024
-    cand = np.empty(cap, dtype=np.int64)
-    ncand = 0
-    for i in range(n):
-        if img[i]:
-            for d in range(6):
-                if img[i + off6[d]] == 0:
-                    if ncand == cap:
-                        cap *= 2
-                        tmp = np.empty(cap, dtype=np.int64)
-                        tmp[:ncand] = cand[:ncand]
-                        cand = tmp
-                    cand[ncand] = i
-                    ncand += 1
-                    in_list[i] = 1
-                    break
-
-    marked = np.empty(cap, dtype=np.int64)
+    cap = cand.size  # nfg + 1: the unconditional writes may land one past the last entry
+    marked = np.empty(cap, dtype=np.int32)
     nbcount = np.empty(cap, dtype=np.uint8)
-    order = np.empty(cap, dtype=np.int64)
+    order = np.empty(cap, dtype=np.int32)
     hist = np.zeros(28, dtype=np.int64)
+
     deleted_total = 0
     while True:
         deleted_pass = 0
         for s in range(dir_sets.size):
-            dirs = dir_sets[s]
-            # Phase 1: mark, on the volume as it is at the start of the subiteration.
-            if marked.size < ncand:
-                marked = np.empty(cand.size, dtype=np.int64)
-                nbcount = np.empty(cand.size, dtype=np.uint8)
-                order = np.empty(cand.size, dtype=np.int64)
+            # Phase 1: mark, on the volume as it is at the start of the subiteration; drop deleted points.
             nmarked = 0
             keep = 0
             for j in range(ncand):
-                i = cand[j]
-                if img[i] == 0:
-                    in_list[i] = 0
-                    continue  # deleted: drop from the list
+                i = np.int64(cand[j])
+                ci = code[i]
+                alive = (ci >> 1) & 1
                 cand[keep] = i
-                keep += 1
-                border = False
-                for d in range(6):
-                    if (dirs >> d) & 1 and img[i + off6[d]] == 0:
-                        border = True
-                        break
-                if not border:
+                keep += alive
+                code[i] = ci & ~(IN_LIST * (1 - alive))
+                border = 0
+                for t in range(dir_n[s]):
+                    border |= 1 - ((code[i + dir_off[s, t]] >> 1) & 1)
+                if not (alive & border):
                     continue
-                if fixed.size and fixed[i]:
-                    continue
-                m = _pattern(img, i, off)
+                m = _pattern_zx(code, i, nz, sx)
                 c = _popcount(m)
-                if c == 1 or not _simple(table, m):
-                    continue
+                simple = 1 if _simple(table, m) else 0
                 marked[nmarked] = i
                 nbcount[nmarked] = c
-                nmarked += 1
+                nmarked += (1 - ((ci >> 4) & 1)) & (1 if c != 1 else 0) & simple  # not fixed, not an end, simple
             ncand = keep
             if nmarked == 0:
                 continue
-            visit = marked
             if fewest_first:  # stable counting sort by neighbour count
                 hist[:] = 0
                 for j in range(nmarked):
@@ -349,26 +481,73 @@ def thin_flat(img, ny, nz, dir_sets, table, fixed, fewest_first=True):
                     c = nbcount[j]
                     order[hist[c]] = marked[j]
                     hist[c] += 1
-                visit = order
+            else:
+                order[:nmarked] = marked[:nmarked]
             # Phase 2: re-check and delete, one point at a time.
             for j in range(nmarked):
-                i = visit[j]
-                m = _pattern(img, i, off)
+                i = np.int64(order[j])
+                m = _pattern_zx(code, i, nz, sx)
                 if _popcount(m) == 1 or not _simple(table, m):
                     continue
-                img[i] = 0
+                code[i] &= ~FG
+                code[i - 1] &= ~4
+                code[i + 1] &= ~1
                 deleted_pass += 1
                 for d in range(6):  # face neighbours become border points
                     q = i + off6[d]
-                    if img[q] and not in_list[q]:
-                        if ncand == cand.size:
-                            tmp = np.empty(cand.size * 2, dtype=np.int64)
-                            tmp[:ncand] = cand[:ncand]
-                            cand = tmp
-                        cand[ncand] = q
-                        ncand += 1
-                        in_list[q] = 1
+                    cq = code[q]
+                    add = ((cq >> 1) & 1) & (1 - ((cq >> 3) & 1))  # foreground, not yet listed
+                    cand[ncand] = q
+                    ncand += add
+                    code[q] = cq | (IN_LIST * add)
         deleted_total += deleted_pass
         if deleted_pass == 0:
             break
     return deleted_total
+
+
+@njit(cache=True)
+def skeleton_into(code, out, lo, hi, ext):
+    """Write the foreground of a row-code volume (as from :func:`codes_from_volume`) into `out`, on the rows'
+    original foreground extents (`ext`); `out` must be background elsewhere."""
+    py, pz = hi[1] - lo[1] + 2, hi[2] - lo[2] + 2
+    for x in range(lo[0], hi[0]):
+        for y in range(lo[1], hi[1]):
+            d = ((x - lo[0] + 1) * py + (y - lo[1] + 1)) * pz + 1 - lo[2]
+            for z in range(ext[x, y, 0], ext[x, y, 1]):
+                out[x, y, z] = (code[d + z] >> 1) & 1
+
+
+@njit(cache=True)
+def thin_volume(vol, fixed, dir_sets, table, out, fewest_first=True):
+    """Thin a 0/1 uint8 volume into `out` (uint8 or a bool array's uint8 view, background on entry; may be
+    `vol` itself); `fixed` (nonzero = never deleted, `vol`'s shape) may be empty. Voxels outside the
+    volume are background. Returns the number of deleted voxels.
+
+    Crops to the foreground's bounding box, builds its padded row-code volume and initial candidates,
+    runs :func:`thin_codes` and writes the skeleton back.
+    """
+    lo, hi, ext = bounding_box(vol)
+    if hi[0] == 0:
+        return 0
+    code, nfg = codes_from_volume(vol, fixed, lo, hi, ext)
+    ny, nz = hi[1] - lo[1] + 2, hi[2] - lo[2] + 2
+    cand, ncand = initial_candidates(code, ny, nz, nfg, lo, hi, ext)
+    deleted = thin_codes(code, ny, nz, dir_sets, table, cand, ncand, fewest_first)
+    skeleton_into(code, out, lo, hi, ext)
+    return deleted
+
+
+@njit(cache=True)
+def thin_flat(img, ny, nz, dir_sets, table, fixed, fewest_first=True):
+    """:func:`thin_volume` on a flat padded 0/1 volume `img` (uint8, modified in place; sizes ``ny``, ``nz``
+    along y and z); `fixed` (nonzero = anchor, `img`'s size) may be empty. Returns the number of deleted
+    voxels. For tests and callers that hold a padded flat volume.
+    """
+    nx = img.size // (ny * nz)
+    vol = img.reshape((nx, ny, nz))[1:-1, 1:-1, 1:-1]
+    if fixed.size:
+        pin = fixed.reshape((nx, ny, nz))[1:-1, 1:-1, 1:-1]
+    else:
+        pin = vol[:0]
+    return thin_volume(vol, pin, dir_sets, table, vol, fewest_first)

@@ -25,7 +25,7 @@ visits the marked points one by one and deletes each that is *still* simple and 
 sequential re-check makes every deletion topology-preserving on its own, so the result has the topology of the
 input, and passes repeat until one deletes nothing, so the result contains no deletable point. The marked points
 are visited in increasing order of their number of foreground neighbours, which leaves fewer spurious branches
-than scan order (measurements in :func:`hullpose._thinning_kernels.thin_flat`).
+than scan order (measurements in :func:`hullpose._thinning_kernels.thin_codes`).
 
 ``"2-subiteration"``
     Passes of two subiterations, over the direction sets {U, N, E} and {D, S, W}: the refinement used by the
@@ -94,7 +94,7 @@ def simple_table() -> np.ndarray:
     """The bit table of simple points over all 2^26 patterns of the 26 neighbours (8 MiB), used by :func:`thin`.
 
     Loaded from ``cache_dir() / "simple26-v1.npy"`` when that file is present and passes a check (size, number
-    of simple patterns, 4096 random patterns against :func:`is_simple`); otherwise built (~0.75 s) and saved
+    of simple patterns, 4096 random patterns against :func:`is_simple`); otherwise built (~1 s) and saved
     there atomically, if the directory is writable. Memoised per process.
 
     Returns
@@ -130,23 +130,6 @@ def _as_volume(volume, name: str = "thin") -> np.ndarray:
     return arr
 
 
-def _crop_pad(arr: np.ndarray):
-    """The foreground's bounding box (as slices) and a padded uint8 copy of it; (None, None) if empty."""
-    fg = arr if arr.dtype == np.bool_ else arr != 0
-    lo, hi = [], []
-    for axis in range(3):
-        other = tuple(a for a in range(3) if a != axis)
-        nz = np.flatnonzero(fg.any(axis=other))
-        if nz.size == 0:
-            return None, None
-        lo.append(int(nz[0]))
-        hi.append(int(nz[-1]) + 1)
-    box = tuple(slice(a, b) for a, b in zip(lo, hi))
-    work = np.zeros(tuple(b - a + 2 for a, b in zip(lo, hi)), dtype=np.uint8)
-    work[1:-1, 1:-1, 1:-1] = fg[box]
-    return box, work
-
-
 def thin(volume, *, method: str = "2-subiteration", fixed=None) -> np.ndarray:
     """Thin a 3D binary volume to a topology-preserving curve skeleton.
 
@@ -177,10 +160,14 @@ def thin(volume, *, method: str = "2-subiteration", fixed=None) -> np.ndarray:
     -----
     The work is done on the foreground's bounding box plus one voxel of background, with a list of border
     points as candidates instead of rescans of the grid, and simple points looked up in a table
-    (:func:`simple_table`; the first call in a process loads it from disk, or builds it in ~0.75 s). On one
-    core, hulls carved from the shared captures at grid height 256 (210k-265k voxels) thin in 35-60 ms and
-    capsule figures 256 voxels tall (~345k voxels) in 45-60 ms, 9-15x faster than
-    ``skimage.morphology.skeletonize`` (see ``benchmarks/bench_thinning.py``).
+    (:func:`simple_table`; the first call in a process loads it from disk, or builds it in ~1 s). On one
+    core of a 2-core Xeon VM, hulls carved from the shared captures at grid height 256 (210k-265k voxels)
+    thin in 12-16 ms and capsule figures 256 voxels tall (~345k voxels) in 16-19 ms, 11-14x faster than
+    ``skimage.morphology.skeletonize`` (see ``benchmarks/bench_thinning.py``); the pipeline's cached hulls
+    (190k-450k voxels) take 10-35 ms, the largest (squat frame 15, 712k voxels) ~48 ms. Both methods cost
+    about the same, and give the same result, bit for bit, as the first version of the kernel, which was
+    5-8x slower (the 51 ms it lost to reference counting is explained in
+    :func:`hullpose._thinning_kernels.thin_codes`).
 
     The 2-subiteration scheme peels the diagonal directions unevenly: on thick, slightly tilted tubes it can
     leave short spurious branches (extra end points) that the 6-subiteration scheme does not; prune short
@@ -204,24 +191,19 @@ def thin(volume, *, method: str = "2-subiteration", fixed=None) -> np.ndarray:
     arr = _as_volume(volume)
     if method not in METHODS:
         raise ValueError(f"unknown thinning method {method!r}; expected one of {sorted(METHODS)}")
-    out = np.zeros(arr.shape, dtype=bool)
-    box, work = _crop_pad(arr)
-    if box is None:
-        return out
-    dir_sets = np.array(
-        [sum(1 << _k.DIRECTIONS.index(d) for d in dirs) for dirs in METHODS[method]], dtype=np.int64
-    )
+    vol = np.ascontiguousarray(arr).view(np.uint8) if arr.dtype == np.bool_ else (arr != 0).view(np.uint8)
     if fixed is not None:
         fixed = np.asarray(fixed, dtype=bool)
         if fixed.shape != arr.shape:
             raise ValueError(f"fixed must have the volume's shape {arr.shape}, got {fixed.shape}")
-        pinned = np.zeros(work.shape, dtype=np.uint8)
-        pinned[1:-1, 1:-1, 1:-1] = fixed[box]
-        pinned = pinned.reshape(-1)
+        pinned = np.ascontiguousarray(fixed).view(np.uint8)
     else:
-        pinned = np.zeros(0, dtype=np.uint8)
-    _k.thin_flat(work.reshape(-1), work.shape[1], work.shape[2], dir_sets, simple_table(), pinned)
-    out[box] = work[1:-1, 1:-1, 1:-1].view(bool)
+        pinned = np.zeros((0, 0, 0), dtype=np.uint8)
+    out = np.zeros(arr.shape, dtype=bool)
+    dir_sets = np.array(
+        [sum(1 << _k.DIRECTIONS.index(d) for d in dirs) for dirs in METHODS[method]], dtype=np.int64
+    )
+    _k.thin_volume(vol, pinned, dir_sets, simple_table(), out.view(np.uint8))
     return out
 
 
