@@ -65,6 +65,20 @@ def test_surface_voxels_of_a_cube_are_its_shell():
     assert len(surface_voxels(occ)) == 5**3 - 3**3
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_surface_voxels_match_a_padded_erosion(seed):
+    """Random blobs touching the grid's faces: the voxels with an empty (or off-grid) 6-neighbour, in C order."""
+    occ = np.random.default_rng(seed).random((9, 11, 13)) < 0.7
+    occ[:, :, 0] = True  # a full face: off-grid counts as outside
+    p = np.pad(occ, 1)
+    inner = p[1:-1, 1:-1, 1:-1].copy()
+    for axis in range(3):
+        for step in (1, -1):
+            inner &= np.roll(p, step, axis=axis)[1:-1, 1:-1, 1:-1]
+    np.testing.assert_array_equal(surface_voxels(occ), np.argwhere(occ & ~inner))
+    assert len(surface_voxels(np.zeros((3, 4, 5), bool))) == 0
+
+
 def test_empty_skeleton_gives_no_keypoints_and_a_reason():
     occ = np.zeros((10, 10, 10), bool)
     vol = Volume(occ, np.zeros(3), 0.01)

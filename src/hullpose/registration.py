@@ -28,6 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import networkx as nx
+import numba
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
@@ -183,19 +184,32 @@ def _sphere_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
 
 
 def surface_voxels(occ: np.ndarray) -> np.ndarray:
-    """Indices (N, 3) of occupied voxels with a 6-neighbour outside."""
+    """Indices (N, 3) of occupied voxels with a 6-neighbour outside (the grid's faces count as outside), in C order."""
     o = np.ascontiguousarray(occ, dtype=bool)
-    inner = o.copy()  # in-place shifted ANDs: no padded copy of the grid
-    inner[1:] &= o[:-1]
-    inner[:-1] &= o[1:]
-    inner[:, 1:] &= o[:, :-1]
-    inner[:, :-1] &= o[:, 1:]
-    inner[:, :, 1:] &= o[:, :, :-1]
-    inner[:, :, :-1] &= o[:, :, 1:]
-    inner[[0, -1]] = False  # beyond the grid's faces is outside
-    inner[:, [0, -1]] = False
-    inner[:, :, [0, -1]] = False
-    return voxel_indices(o & ~inner)
+    return _surface_kernel(o.view(np.uint8), int(np.count_nonzero(o)))
+
+
+# One pass in numba over the grid instead of six shifted whole-grid ANDs and a flatnonzero: 4.6 ms
+# instead of 13 ms on a 159x231x260 hull (kick, grid height 256); the same voxels in the same order.
+@numba.njit(cache=True, boundscheck=False)
+def _surface_kernel(o: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
+    X, Y, Z = o.shape
+    out = np.empty((n_occupied, 3), np.int64)
+    n = 0
+    for x in range(X):
+        for y in range(Y):
+            for z in range(Z):
+                if not o[x, y, z]:
+                    continue
+                if (
+                    x == 0 or y == 0 or z == 0 or x == X - 1 or y == Y - 1 or z == Z - 1
+                    or not o[x - 1, y, z] or not o[x + 1, y, z]
+                    or not o[x, y - 1, z] or not o[x, y + 1, z]
+                    or not o[x, y, z - 1] or not o[x, y, z + 1]
+                ):
+                    out[n, 0], out[n, 1], out[n, 2] = x, y, z
+                    n += 1
+    return out[:n].copy()
 
 
 def register(
