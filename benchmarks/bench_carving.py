@@ -12,9 +12,13 @@ carve ms 1T    :func:`hullpose.carving.carve` on the grid ``visual_hull`` chose,
 carve ms NT    the same with all numba threads (``numba.config.NUMBA_NUM_THREADS``)
 hull ms NT     :func:`hullpose.carving.visual_hull` end to end (box, grid, mask preparation, carving), all threads
 
-A warm-up run per capture keeps numba compilation / cache loading out of the times.
+A warm-up run per capture keeps numba compilation / cache loading out of the times. ``--conservative``
+times the conservative (footprint) test instead of the centre test.
 
-Run: ``python benchmarks/bench_carving.py [--frames 5] [--repeats 3] [--grid 128 256 384] [--captures walk kick]``
+Run: ``python benchmarks/bench_carving.py [--frames 5] [--repeats 3] [--grid 128 256 384] [--captures walk kick]
+[--conservative]``
+
+The machine may be shared: compare versions in one run, interleaved, by their medians.
 """
 
 from __future__ import annotations
@@ -60,13 +64,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grid", type=int, nargs="+", default=list(GRID_HEIGHTS), help="grid heights, voxels")
     ap.add_argument("--captures", nargs="+", default=list(CAPTURES), help="shared captures to use")
     ap.add_argument("--data", type=Path, default=SHARED_DATA, help="folder of the shared captures")
+    ap.add_argument("--conservative", action="store_true", help="time the conservative (footprint) test")
     args = ap.parse_args(argv)
+    cons = args.conservative
 
     if not args.data.is_dir():
         print(f"skipped: the shared captures are not there ({args.data.resolve()} is absent)")
         return 0
     all_threads = numba.config.NUMBA_NUM_THREADS
-    print(f"numba threads: 1 and {all_threads} (all); {args.frames} frame(s) per capture, median of {args.repeats} run(s) each\n")
+    test = "conservative (footprint)" if cons else "centre"
+    print(
+        f"numba threads: 1 and {all_threads} (all); {args.frames} frame(s) per capture, "
+        f"median of {args.repeats} run(s) each; {test} test\n"
+    )
     head = "| capture | cams | image | grid | grid shape | voxels in hull | bbox ms | carve ms 1T | carve ms {n}T | speed-up | hull ms {n}T |"
     print(head.format(n=all_threads))
     print("|" + "---|" * (head.count("|") - 1))
@@ -80,21 +90,21 @@ def main(argv: list[str] | None = None) -> int:
         masks_per_frame = [[binarize_mask(cap.read_mask(i, f)) for i in range(len(cap.cameras))] for f in frames]
         cams = cap.cameras
         size = f"{cams[0].size[0]}x{cams[0].size[1]}"
-        visual_hull(cams, masks_per_frame[0], grid_height=min(args.grid))  # warm-up (numba cache, scipy)
+        visual_hull(cams, masks_per_frame[0], grid_height=min(args.grid), conservative=cons)  # warm-up (numba cache, scipy)
         bbox = [timed(lambda m=m: bounding_box(cams, m), args.repeats)[0] for m in masks_per_frame]
         for gh in args.grid:
             rows = {"carve1": [], "carveN": [], "hull": [], "count": []}
             shape = None
             for masks in masks_per_frame:
                 numba.set_num_threads(all_threads)
-                t_hull, vol = timed(lambda: visual_hull(cams, masks, grid_height=gh), args.repeats)
+                t_hull, vol = timed(lambda: visual_hull(cams, masks, grid_height=gh, conservative=cons), args.repeats)
                 shape = vol.shape
                 rows["hull"].append(t_hull)
                 rows["count"].append(vol.count)
                 grid = (vol.origin, vol.voxel_size, vol.shape)
                 for threads, key in ((1, "carve1"), (all_threads, "carveN")):
                     numba.set_num_threads(threads)
-                    rows[key].append(timed(lambda: carve(cams, masks, *grid), args.repeats)[0])
+                    rows[key].append(timed(lambda: carve(cams, masks, *grid, conservative=cons), args.repeats)[0])
             numba.set_num_threads(all_threads)
             med = {k: statistics.median(v) for k, v in rows.items()}
             print(

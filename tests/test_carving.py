@@ -1,5 +1,5 @@
-"""Shape-from-silhouette carving: exact volumes of a carved sphere, the generator's body, the block kernel against
-per-voxel carving, min_views, conservative carving, lens distortion, and errors."""
+"""Shape-from-silhouette carving: exact volumes of a carved sphere, the generator's body, the box kernel against
+per-voxel carving (and the bounds it relies on), min_views, conservative carving, lens distortion, and errors."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
+from hullpose import carving
 from hullpose import synthetic as syn
 from hullpose.cameras import Camera, CameraGroup, look_at
 from hullpose.carving import carve, visual_hull
@@ -107,15 +108,22 @@ def _wild_rig(seed: int):
     return CameraGroup(cams), masks, np.full(3, -0.8), 1.6 / 64, (64, 64, 64)
 
 
+#: (block, leaf): the default (16, 2), testing down to 2^3 boxes, not testing 4^3 ones, odd and clipped edges
+BOX_SETTINGS = [(16, 2), (2, 1), (4, 1), (8, 2), (16, 1), (16, 4), (32, 2), (3, 1), (5, 2)]
+
+
 @pytest.mark.parametrize("seed", range(12))
 def test_block_kernel_equals_per_voxel_carving_on_wild_rigs(seed):
     group, masks, origin, voxel, shape = _wild_rig(seed)
     for min_views in (5, 4):
-        ref = carve(group, masks, origin, voxel, shape, block=1, min_views=min_views)
-        assert ref.any()
-        for block in (2, 4, 8, 16):
-            got = carve(group, masks, origin, voxel, shape, block=block, min_views=min_views)
-            assert np.array_equal(got, ref), f"block={block} min_views={min_views}: {(got != ref).sum()} voxels differ"
+        for conservative in (False, True):
+            ref = carve(group, masks, origin, voxel, shape, block=1, min_views=min_views, conservative=conservative)
+            assert ref.any()
+            for block, leaf in BOX_SETTINGS:
+                got = carve(group, masks, origin, voxel, shape, block=block, leaf=leaf, min_views=min_views, conservative=conservative)
+                assert np.array_equal(got, ref), (
+                    f"block={block} leaf={leaf} min_views={min_views} conservative={conservative}: {(got != ref).sum()} voxels differ"
+                )
 
 
 @pytest.mark.parametrize("distortion", [None, -0.22])
@@ -125,9 +133,73 @@ def test_block_kernel_equals_per_voxel_carving_on_the_body(distortion):
     group = CameraGroup(cams)
     box = bounding_box(group, masks)
     origin, voxel, shape = grid_for_box(box.lo - 0.05, box.hi + 0.05, 96)
-    ref = carve(group, masks, origin, voxel, shape, block=1)
-    for block in (3, 8):
-        assert np.array_equal(carve(group, masks, origin, voxel, shape, block=block), ref)
+    for conservative in (False, True):
+        ref = carve(group, masks, origin, voxel, shape, block=1, conservative=conservative)
+        for block, leaf in ((16, 2), (3, 1), (8, 1)):
+            assert np.array_equal(carve(group, masks, origin, voxel, shape, block=block, leaf=leaf, conservative=conservative), ref)
+
+
+@pytest.mark.parametrize("seed", [1, 3, 5, 7])
+def test_box_bounds_hold_every_centre_pixel(seed):
+    """The box test's bound (corners, and with distortion a Taylor expansion with tabulated curvature) holds
+    the exact pixel of every voxel centre of random boxes of the strongly distorted wild rigs."""
+    group, masks, origin, voxel, shape = _wild_rig(seed)
+    tx, ty, tz = carving._axis_tables(group, origin, voxel, shape)
+    intr = np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1], c.K[1, 2]] for c in group])
+    dist = np.array([c.dist for c in group])
+    kinds = carving._distortion_kinds(group)
+    r_safe = np.array([carving._monotonic_radius(tuple(c.dist)) if c.has_distortion else np.inf for c in group])
+    curv, dr = carving._curvature_tables(intr, dist, kinds, r_safe)
+    z_floor = carving._depth_floors(tx, ty, tz)
+    rng = np.random.default_rng(seed)
+    bounded = 0
+    for _ in range(400):
+        c = int(rng.integers(len(group)))
+        e = rng.integers(1, 17, 3)
+        lo = rng.integers(0, np.array(shape) - e + 1)
+        hi = lo + e - 1
+        ulo, uhi, vlo, vhi, _, ok = carving._box_bounds(
+            tx, ty, tz, z_floor, c, lo[0], hi[0], lo[1], hi[1], lo[2], hi[2], intr, dist, kinds, r_safe, curv, dr
+        )
+        if not ok:
+            continue
+        bounded += 1
+        idx = np.stack(np.meshgrid(*[np.arange(a, b + 1) for a, b in zip(lo, hi)], indexing="ij"), -1).reshape(-1, 3)
+        px = group[c].project(origin + idx * voxel)
+        assert (px[:, 0] >= ulo - 1e-6).all() and (px[:, 0] <= uhi + 1e-6).all()
+        assert (px[:, 1] >= vlo - 1e-6).all() and (px[:, 1] <= vhi + 1e-6).all()
+    assert bounded > 100
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_grid_windows_cut_nothing_a_voxel_reads(seed, monkeypatch):
+    """The masks are cropped inside the grid's footprint in each image; with whole-image windows (the crops
+    of the silhouettes' bounding rectangles alone) the carving is the same, centre and conservative."""
+    group, masks, origin, voxel, shape = _wild_rig(seed)
+    origin = origin + 0.3  # the grid partly off some images and close to some cameras
+    got = [carve(group, masks, origin, voxel, shape, conservative=cons) for cons in (False, True)]
+
+    def whole_images(tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, sizes, radius):
+        return np.column_stack([np.zeros((len(sizes), 2), np.int64), sizes - 1])
+
+    monkeypatch.setattr(carving, "_grid_windows", whole_images)
+    for cons, g in zip((False, True), got):
+        np.testing.assert_array_equal(g, carve(group, masks, origin, voxel, shape, conservative=cons))
+
+
+def test_radial_only_distortion_shortcut_is_exact(monkeypatch):
+    """Cameras with only k1 k2 k3 skip the rational denominator and the tangential terms: bit for bit the
+    same pixels (so the same carving) as the full model."""
+    cams = syn.ring_cameras(8, size=(320, 240), distortion=-0.22)
+    group = CameraGroup(cams)
+    masks = syn.render_masks(cams, syn.motion_pose("walk", 3, 30.0))
+    box = bounding_box(group, masks)
+    origin, voxel, shape = grid_for_box(box.lo - 0.05, box.hi + 0.05, 96)
+    assert (carving._distortion_kinds(group) == 1).all()
+    fast = [carve(group, masks, origin, voxel, shape, block=b) for b in (1, 16)]
+    monkeypatch.setattr(carving, "_distortion_kinds", lambda cams: np.full(len(cams), 2, np.int64))
+    for b, f in zip((1, 16), fast):
+        np.testing.assert_array_equal(f, carve(group, masks, origin, voxel, shape, block=b))
 
 
 # --- min_views ------------------------------------------------------------------------------------------------------------

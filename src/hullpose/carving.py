@@ -7,12 +7,24 @@ seen), but it must be inside at least two silhouettes. Options: keep voxels that
 projected footprint instead of its centre.
 
 Speed: world-to-camera coordinates are affine in the voxel indices, so each camera's contribution
-along each grid axis is tabulated once and a voxel's camera coordinates are three additions; cameras
-are tested in turn and a voxel stops at its first miss, so most empty voxels cost one or two
-projections. The kernel is numba-parallel over the first grid axis.
+along each grid axis is tabulated once and a voxel's camera coordinates are three additions. The grid
+is decided a box at a time (16^3 voxels, halved down to 2^3): a box's corners bound the pixels of all
+its voxel centres (:func:`_box_bounds`), and a summed-area table says whether that pixel rectangle is
+all background (every voxel misses), all silhouette (every voxel hits) or mixed; only the cameras still
+undecided are tested on the halves, and only 2^3 boxes that some camera leaves undecided are tested voxel
+by voxel, with exactly the per-voxel test, so the result does not depend on the boxes. Undecided
+cameras are tested likeliest-to-miss first and a voxel stops at its first miss. The kernel is
+numba-parallel over columns of boxes (each writes its own voxels: deterministic).
+
+Carve at grid 256 on the shared captures, one core, old and new interleaved, median of 5 frames: the five
+8-camera captures 25-29 -> 10-13 ms, 6 distorted cameras 49 -> 11.5 ms, 4 cameras 25 -> 11 ms (the
+per-block-of-8^3 sphere test before); conservative carving 110-150 -> 19-25 ms. The masks are cropped to
+the grid's footprint in each image (:func:`_grid_windows`) before their bounding rectangles are searched.
 """
 
 from __future__ import annotations
+
+import functools
 
 import cv2
 import numpy as np
@@ -24,25 +36,31 @@ from hullpose.silhouettes import close_gaps
 from hullpose.volume import DEFAULT_GRID_HEIGHT, Volume, bounding_box, grid_for_box
 
 
-def _crop_masks(masks: list[np.ndarray], margin: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _crop_masks(
+    masks: list[np.ndarray], windows: np.ndarray | None = None, margin: int = 2
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each silhouette cropped to its bounding rectangle (plus ``margin``), zero-padded into one stack.
 
     Outside its crop a mask is all background, so the kernels only ever read (and the summed-area
-    tables only ever cover) the crops: a person fills a few percent of a studio frame.
+    tables only ever cover) the crops: a person fills a few percent of a studio frame. With ``windows``
+    (C, 4: u0, v0, u1, v1 inclusive) only the silhouette inside each camera's window is kept and searched:
+    the caller never reads a pixel outside it. Scanning the whole 1600x1200 frames for the rectangle took
+    1.6 of the 8 ms of a walk carve; inside the grid's windows it takes 0.45 ms.
 
     Returns the (C, h, w) uint8 stack, the crops' offsets (C, 2) as (x, y) and the crops' sizes (C, 2) as (w, h).
     """
     crops, offsets, shapes = [], [], []
-    for m in masks:
+    for c, m in enumerate(masks):
         m8 = np.ascontiguousarray(m, dtype=bool).view(np.uint8)
-        x, y, w, h = cv2.boundingRect(m8)
+        wx0, wy0, wx1, wy1 = (0, 0, m8.shape[1] - 1, m8.shape[0] - 1) if windows is None else windows[c]
+        x, y, w, h = cv2.boundingRect(m8[wy0 : wy1 + 1, wx0 : wx1 + 1]) if wx1 >= wx0 and wy1 >= wy0 else (0, 0, 0, 0)
         if w == 0 or h == 0:
             crops.append(np.zeros((1, 1), np.uint8))
             offsets.append((0, 0))
             shapes.append((1, 1))
             continue
-        x0, y0 = max(x - margin, 0), max(y - margin, 0)
-        x1, y1 = min(x + w + margin, m8.shape[1]), min(y + h + margin, m8.shape[0])
+        x0, y0 = max(wx0 + x - margin, wx0), max(wy0 + y - margin, wy0)
+        x1, y1 = min(wx0 + x + w + margin, wx1 + 1), min(wy0 + y + h + margin, wy1 + 1)
         crops.append(m8[y0:y1, x0:x1])
         offsets.append((x0, y0))
         shapes.append((x1 - x0, y1 - y0))
@@ -67,6 +85,20 @@ def _axis_tables(cameras: CameraGroup, origin: np.ndarray, voxel_size: float, sh
     return tabs
 
 
+def _depth_floors(tx: np.ndarray, ty: np.ndarray, tz: np.ndarray) -> np.ndarray:
+    """Per camera, the least depth at which a box's corners are trusted to bound its centres' pixels: 1 % of
+    the largest magnitude S of a voxel's table summands. A depth summed to within 1e-15 S is then right to
+    1e-13 relative, so the per-voxel projections round by less than 1e-7 pixel (on bounds under 1e6
+    pixels), inside the box rectangles' 1e-6 pixel slack. Nearer the camera's plane (tens of centimetres
+    for a studio rig) boxes are left to the per-voxel test."""
+    return 1e-2 * sum(np.abs(t).sum(axis=2).max(axis=1) for t in (tx, ty, tz))
+
+
+def _distortion_kinds(cameras: CameraGroup) -> np.ndarray:
+    """Per camera 0 (no distortion), 1 (radial k1 k2 k3 only) or 2 (tangential or rational terms too)."""
+    return np.array([(1 if not c.dist[[2, 3, 5, 6, 7]].any() else 2) if c.has_distortion else 0 for c in cameras], np.int64)
+
+
 def carve(
     cameras: CameraGroup,
     masks: list[np.ndarray],
@@ -76,7 +108,8 @@ def carve(
     *,
     min_views: int | None = None,
     conservative: bool = False,
-    block: int = 8,
+    block: int = 16,
+    leaf: int = 2,
 ) -> np.ndarray:
     """Occupancy of the visual hull on a given grid.
 
@@ -99,8 +132,10 @@ def carve(
         Test whether any silhouette pixel lies in the voxel's projected footprint (a square of the
         projected half-diagonal), rather than only the centre's pixel.
     block : int
-        Edge of the voxel blocks decided at once where their whole footprint is inside or outside a
-        silhouette (1 = test every voxel); the result does not depend on it.
+        Edge of the voxel boxes decided at once where their whole footprint is inside or outside a
+        silhouette, halved while undecided (1 = test every voxel); the result does not depend on it.
+    leaf : int
+        Boxes of this edge or less are tested voxel by voxel; the result does not depend on it.
 
     Returns
     -------
@@ -113,32 +148,35 @@ def carve(
         min_views = C
     if not 1 <= min_views <= C:
         raise ValueError(f"min_views must be in 1..{C}, got {min_views}")
-    stack, offsets, crop_sizes = _crop_masks(masks)
     sizes = np.array([[m.shape[1], m.shape[0]] for m in masks], np.int64)
     intr = np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1], c.K[1, 2]] for c in cameras])
     dist = np.array([c.dist for c in cameras])
-    has_dist = np.array([c.has_distortion for c in cameras])
+    has_dist = _distortion_kinds(cameras)
     tx, ty, tz = _axis_tables(cameras, np.asarray(origin, float), float(voxel_size), tuple(shape))
     allowed_misses = C - min_views
-    integral = _integral_images(stack)
-    if conservative:
-        radius = float(voxel_size) * np.sqrt(3) / 2
-        return _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, allowed_misses, radius)
-    if block <= 1:
+    radius = float(voxel_size) * np.sqrt(3) / 2 if conservative else 0.0
+    r_safe = np.array([_monotonic_radius(tuple(c.dist)) if c.has_distortion else np.inf for c in cameras])
+    curv, curv_dr = _curvature_tables(intr, dist, has_dist, r_safe)
+    z_floor = _depth_floors(tx, ty, tz)
+    windows = _grid_windows(tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, sizes, radius)
+    stack, offsets, crop_sizes = _crop_masks(masks, windows)
+    if block <= 1 and not conservative:
         return _carve_centres(tx, ty, tz, intr, dist, has_dist, stack, offsets, crop_sizes, sizes, allowed_misses)
-    block_radius = float(voxel_size) * block * np.sqrt(3) / 2
-    r_safe = np.array([_monotonic_radius(c.dist) if c.has_distortion else np.inf for c in cameras])
+    integral = _integral_images(stack, crop_sizes)
+    if block <= 1:
+        return _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, allowed_misses, radius)
     return _carve_blocks(
-        tx, ty, tz, intr, dist, has_dist, r_safe, stack, integral, offsets, crop_sizes, sizes, allowed_misses, block,
-        block_radius,
+        tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, stack, integral, offsets, crop_sizes, sizes, allowed_misses,
+        radius, block, leaf,
     )
 
 
-def _monotonic_radius(dist: np.ndarray, r_max: float = 4.0, n: int = 4000) -> float:
+@functools.lru_cache(maxsize=256)
+def _monotonic_radius(dist: tuple[float, ...], r_max: float = 4.0, n: int = 4000) -> float:
     """Normalised radius up to which the radial distortion ``r -> r * radial(r^2)`` is increasing.
 
-    Inside it the distortion maps a square of the normalised image plane onto a region bounded by the image
-    of the square's border, so the border's samples bound the region; beyond it (a fold) nothing is assumed.
+    Beyond it the distortion folds back (or its rational denominator vanishes): boxes reaching there are
+    not bounded (their voxels are tested one by one), and the curvature tables stop there.
     """
     k1, k2, _, _, k3, k4, k5, k6 = np.asarray(dist, float)
     r = np.linspace(0.0, r_max, n)
@@ -149,20 +187,82 @@ def _monotonic_radius(dist: np.ndarray, r_max: float = 4.0, n: int = 4000) -> fl
     return float(r[np.argmax(bad)] * 0.95) if bad.any() else r_max
 
 
-def _integral_images(stack: np.ndarray) -> np.ndarray:
-    """Summed-area tables (C, H+1, W+1) of the masks, for O(1) pixel counts in a rectangle."""
+_CURVATURE_BINS = 64
+
+
+def _curvature_tables(intr: np.ndarray, dist: np.ndarray, has_dist: np.ndarray, r_safe: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on the second derivatives of each distorted camera's pixel (u, v) over the normalised image plane.
+
+    ``curv[c, b]`` (b < bins) bounds |d2u/dx2|, |d2u/dxdy| and |d2u/dy2| (column 0; column 1 for v) on the
+    disc of radius ``(b + 1) * dr[c]``, ``dr = r_safe / (bins - 1)``. Cached per camera (a few ms each).
+    """
+    curv = np.zeros((len(intr), _CURVATURE_BINS, 2))
+    dr = np.ones(len(intr))
+    for c in np.flatnonzero(has_dist):
+        curv[c], dr[c] = _curvature_table(tuple(intr[c]), tuple(dist[c]), float(r_safe[c]))
+    return curv, dr
+
+
+@functools.lru_cache(maxsize=256)
+def _curvature_table(intr: tuple[float, ...], dist: tuple[float, ...], r_safe: float) -> tuple[np.ndarray, float]:
+    """One camera's :func:`_curvature_tables`: the largest second derivative (finite differences of the exact
+    Jacobian) sampled on a polar grid, 8 rings per bin and 128 directions, doubled for what falls between."""
+    bins = _CURVATURE_BINS
+    dr = r_safe / (bins - 1)
+    r = np.linspace(0.0, bins * dr, 8 * bins + 1)
+    th = np.linspace(0.0, 2 * np.pi, 129)[:-1]
+    x = (r[:, None] * np.cos(th)[None, :]).ravel()
+    y = (r[:, None] * np.sin(th)[None, :]).ravel()
+    fx, skew, _, fy, _ = intr
+    k1, k2, p1, p2, k3, k4, k5, k6 = dist
+
+    def jacobian(px, py):  # d(u, v)/d(x, y) as in _pixel_jacobian: (u_x, u_y, v_x, v_y)
+        r2 = px * px + py * py
+        num = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        den = 1 + r2 * (k4 + r2 * (k5 + r2 * k6))
+        radial = num / den
+        dradial = ((k1 + r2 * (2 * k2 + 3 * k3 * r2)) * den - num * (k4 + r2 * (2 * k5 + 3 * k6 * r2))) / (den * den)
+        xdx = radial + 2 * px * px * dradial + 2 * p1 * py + 6 * p2 * px
+        xdy = 2 * px * py * dradial + 2 * p1 * px + 2 * p2 * py
+        ydy = radial + 2 * py * py * dradial + 6 * p1 * py + 2 * p2 * px
+        return np.stack([fx * xdx + skew * xdy, fx * xdy + skew * ydy, fy * xdy, fy * ydy])
+
+    h = 1e-5
+    dx = (jacobian(x + h, y) - jacobian(x - h, y)) / (2 * h)
+    dy = (jacobian(x, y + h) - jacobian(x, y - h)) / (2 * h)
+    hu = np.abs(np.stack([dx[0], dx[1], dy[1]])).max(axis=0)  # u_xx, u_xy, u_yy
+    hv = np.abs(np.stack([dx[2], dx[3], dy[3]])).max(axis=0)
+    ring = np.repeat(np.arange(r.size), th.size)
+    table = np.zeros((bins, 2))
+    for b in range(bins):
+        inside = ring <= 8 * (b + 1)  # the samples on the disc of radius (b + 1) dr
+        table[b] = 2.0 * np.array([hu[inside].max(), hv[inside].max()])
+    return table, dr
+
+
+def _integral_images(stack: np.ndarray, crop_sizes: np.ndarray) -> np.ndarray:
+    """Summed-area tables (C, H+1, W+1) of the masks' crops, for O(1) pixel counts in a rectangle."""
     integral = np.zeros((stack.shape[0], stack.shape[1] + 1, stack.shape[2] + 1), np.int32)
-    for c in range(stack.shape[0]):
-        integral[c] = cv2.integral(stack[c])
+    for c, (w, h) in enumerate(crop_sizes):
+        integral[c, : h + 1, : w + 1] = cv2.integral(stack[c, :h, :w])
     return integral
 
 
 @njit(cache=True, inline="always")
 def _pixel(xc0, xc1, xc2, intr, dist, has_dist, c):  # pragma: no cover - numba
-    """Camera coordinates to (distorted) pixel coordinates with OpenCV's rational model."""
+    """Camera coordinates to (distorted) pixel coordinates with OpenCV's rational model.
+
+    ``has_dist[c]`` is 0 (no distortion), 1 (radial k1 k2 k3 only) or 2 (any other). For 1 the rational
+    denominator is exactly 1 and the tangential terms exactly 0, so skipping them gives the same bits and
+    saves a division (walk_left_6cam_distorted at grid 256: carve 11.3 -> 9.9 ms).
+    """
     x = xc0 / xc2
     y = xc1 / xc2
-    if has_dist[c]:
+    if has_dist[c] == 1:
+        r2 = x * x + y * y
+        radial = 1 + r2 * (dist[c, 0] + r2 * (dist[c, 1] + r2 * dist[c, 4]))
+        x, y = x * radial, y * radial
+    elif has_dist[c]:
         k1, k2, p1, p2, k3, k4, k5, k6 = dist[c, 0], dist[c, 1], dist[c, 2], dist[c, 3], dist[c, 4], dist[c, 5], dist[c, 6], dist[c, 7]
         r2 = x * x + y * y
         radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
@@ -174,61 +274,23 @@ def _pixel(xc0, xc1, xc2, intr, dist, has_dist, c):  # pragma: no cover - numba
     return u, v
 
 
-@njit(cache=True)
-def _sphere_footprint(xc0, xc1, xc2, rho, intr, dist, has_dist, r_safe, c):  # pragma: no cover - numba
-    """Inclusive pixel rectangle holding the nearest pixel of every point of a ball, or ok = False.
-
-    The ball has centre ``xc`` (camera coordinates) and radius ``rho``. In the normalised image plane every
-    point of the ball lies within ``rho |xc| / (z (z - rho))`` of the centre's projection on each axis (the
-    bound grows off the optical axis, as the ball's image stretches radially). Without distortion that
-    square maps to pixels affinely; with distortion the square's border is sampled and the bounds widened
-    by 2 %, inside the radius where the distortion does not fold. ok is False when the ball reaches
-    behind the camera or beyond that radius.
-    """
-    zmin = xc2 - rho
-    if zmin <= 0:
-        return 0, 0, -1, -1, False
-    x = xc0 / xc2
-    y = xc1 / xc2
-    delta = rho * np.sqrt(xc0 * xc0 + xc1 * xc1 + xc2 * xc2) / (xc2 * zmin)
-    if not has_dist[c]:
-        u = intr[c, 0] * x + intr[c, 1] * y + intr[c, 2]
-        v = intr[c, 3] * y + intr[c, 4]
-        ru = (intr[c, 0] + abs(intr[c, 1])) * delta
-        rv = intr[c, 3] * delta
-        ulo, uhi, vlo, vhi = u - ru, u + ru, v - rv, v + rv
-    else:
-        ex = abs(x) + delta
-        ey = abs(y) + delta
-        if ex * ex + ey * ey > r_safe[c] * r_safe[c]:
-            return 0, 0, -1, -1, False
-        ulo, vlo = np.inf, np.inf
-        uhi, vhi = -np.inf, -np.inf
-        n = 8
-        for s in range(n):
-            a = -1.0 + 2.0 * s / n
-            for side in range(4):
-                if side == 0:
-                    px, py = x + a * delta, y - delta
-                elif side == 1:
-                    px, py = x + delta, y + a * delta
-                elif side == 2:
-                    px, py = x - a * delta, y + delta
-                else:
-                    px, py = x - delta, y - a * delta
-                u, v = _pixel(px, py, 1.0, intr, dist, has_dist, c)
-                ulo, uhi = min(ulo, u), max(uhi, u)
-                vlo, vhi = min(vlo, v), max(vhi, v)
-        pad = 0.02 * max(uhi - ulo, vhi - vlo)
-        ulo, uhi, vlo, vhi = ulo - pad, uhi + pad, vlo - pad, vhi + pad
-    # a point at pixel u has its nearest pixel at floor(u + 0.5); one more pixel against rounding
-    return (
-        int(np.floor(ulo + 0.5)) - 1,
-        int(np.floor(vlo + 0.5)) - 1,
-        int(np.floor(uhi + 0.5)) + 1,
-        int(np.floor(vhi + 0.5)) + 1,
-        True,
-    )
+@njit(cache=True, inline="always")
+def _pixel_jacobian(x, y, intr, dist, c):  # pragma: no cover - numba
+    """Pixel (u, v) of normalised point (x, y) through camera c's distortion, and d(u, v)/d(x, y)."""
+    k1, k2, p1, p2, k3, k4, k5, k6 = dist[c, 0], dist[c, 1], dist[c, 2], dist[c, 3], dist[c, 4], dist[c, 5], dist[c, 6], dist[c, 7]
+    r2 = x * x + y * y
+    num = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    den = 1 + r2 * (k4 + r2 * (k5 + r2 * k6))
+    radial = num / den
+    dradial = ((k1 + r2 * (2 * k2 + 3 * k3 * r2)) * den - num * (k4 + r2 * (2 * k5 + 3 * k6 * r2))) / (den * den)  # d/d(r2)
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    xdx = radial + 2 * x * x * dradial + 2 * p1 * y + 6 * p2 * x
+    xdy = 2 * x * y * dradial + 2 * p1 * x + 2 * p2 * y
+    ydy = radial + 2 * y * y * dradial + 6 * p1 * y + 2 * p2 * x
+    u = intr[c, 0] * xd + intr[c, 1] * yd + intr[c, 2]
+    v = intr[c, 3] * yd + intr[c, 4]
+    return u, v, intr[c, 0] * xdx + intr[c, 1] * xdy, intr[c, 0] * xdy + intr[c, 1] * ydy, intr[c, 3] * xdy, intr[c, 3] * ydy
 
 
 @njit(cache=True, inline="always")
@@ -253,8 +315,35 @@ def _rect_sum(integral, offsets, crop_sizes, c, u0, v0, u1, v1):  # pragma: no c
     return integral[c, y1 + 1, x1 + 1] - integral[c, y0, x1 + 1] - integral[c, y1 + 1, x0] + integral[c, y0, x0]
 
 
+_UNSEEN, _MISS, _HIT, _UNKNOWN = -1, 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def _footprint_test(xc0, xc1, xc2, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, radius, c):  # pragma: no cover
+    """Conservative per-voxel test of camera c: _HIT when a silhouette pixel lies in the voxel's footprint,
+    _MISS when none does, _UNSEEN when the footprint is behind the camera or (partly) off the image."""
+    if xc2 <= 0:
+        return _UNSEEN
+    u, v = _pixel(xc0, xc1, xc2, intr, dist, has_dist, c)
+    r = max(intr[c, 0], intr[c, 3]) * radius / xc2 * 1.1 + 0.5  # 10 % slack for distortion
+    fu0 = int(np.floor(u - r + 0.5))
+    fv0 = int(np.floor(v - r + 0.5))
+    fu1 = int(np.floor(u + r + 0.5))
+    fv1 = int(np.floor(v + r + 0.5))
+    u0, v0 = max(fu0, 0), max(fv0, 0)
+    u1, v1 = min(fu1, sizes[c, 0] - 1), min(fv1, sizes[c, 1] - 1)
+    if u0 > u1 or v0 > v1:
+        return _UNSEEN  # footprint entirely outside the image: not seen
+    if _rect_sum(integral, offsets, crop_sizes, c, u0, v0, u1, v1) > 0:
+        return _HIT
+    if u0 != fu0 or v0 != fv0 or u1 != fu1 or v1 != fv1:
+        return _UNSEEN  # partly outside the image and empty inside it: not (wholly) seen, not carved
+    return _MISS
+
+
 @njit(cache=True, parallel=True)
 def _carve_centres(tx, ty, tz, intr, dist, has_dist, masks, offsets, crop_sizes, sizes, allowed_misses):  # pragma: no cover - numba
+    """Centre carving, every voxel by itself: the reference for :func:`_carve_blocks`."""
     C = tx.shape[0]
     nx, ny, nz = tx.shape[1], ty.shape[1], tz.shape[1]
     out = np.zeros((nx, ny, nz), np.bool_)
@@ -286,6 +375,7 @@ def _carve_centres(tx, ty, tz, intr, dist, has_dist, masks, offsets, crop_sizes,
 
 @njit(cache=True, parallel=True)
 def _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, allowed_misses, radius):  # pragma: no cover
+    """Conservative carving, every voxel by itself: the reference for :func:`_carve_blocks`."""
     C = tx.shape[0]
     nx, ny, nz = tx.shape[1], ty.shape[1], tz.shape[1]
     out = np.zeros((nx, ny, nz), np.bool_)
@@ -295,27 +385,13 @@ def _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_s
                 misses = 0
                 hits = 0
                 for c in range(C):
-                    xc2 = tx[c, i, 2] + ty[c, j, 2] + tz[c, k, 2]
-                    if xc2 <= 0:
-                        continue
                     xc0 = tx[c, i, 0] + ty[c, j, 0] + tz[c, k, 0]
                     xc1 = tx[c, i, 1] + ty[c, j, 1] + tz[c, k, 1]
-                    u, v = _pixel(xc0, xc1, xc2, intr, dist, has_dist, c)
-                    r = max(intr[c, 0], intr[c, 3]) * radius / xc2 * 1.1 + 0.5  # 10 % slack for distortion
-                    fu0 = int(np.floor(u - r + 0.5))
-                    fv0 = int(np.floor(v - r + 0.5))
-                    fu1 = int(np.floor(u + r + 0.5))
-                    fv1 = int(np.floor(v + r + 0.5))
-                    u0, v0 = max(fu0, 0), max(fv0, 0)
-                    u1, v1 = min(fu1, sizes[c, 0] - 1), min(fv1, sizes[c, 1] - 1)
-                    if u0 > u1 or v0 > v1:
-                        continue  # footprint entirely outside the image: not seen
-                    s = _rect_sum(integral, offsets, crop_sizes, c, u0, v0, u1, v1)
-                    if s > 0:
+                    xc2 = tx[c, i, 2] + ty[c, j, 2] + tz[c, k, 2]
+                    t = _footprint_test(xc0, xc1, xc2, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, radius, c)
+                    if t == _HIT:
                         hits += 1
-                    elif u0 != fu0 or v0 != fv0 or u1 != fu1 or v1 != fv1:
-                        continue  # partly outside the image and empty inside it: not (wholly) seen, not carved
-                    else:
+                    elif t == _MISS:
                         misses += 1
                         if misses > allowed_misses:
                             break
@@ -323,89 +399,267 @@ def _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_s
     return out
 
 
+@njit(cache=True, inline="always")
+def _box_bounds(tx, ty, tz, z_floor, c, i0, i1, j0, j1, k0, k1, intr, dist, has_dist, r_safe, curv, curv_dr):  # pragma: no cover
+    """Bounds (ulo, uhi, vlo, vhi, zmin, ok) on the pixels and depths of the voxel centres of a box.
+
+    The box is [i0, i1] x [j0, j1] x [k0, k1] (inclusive indices). A central projection maps it onto the
+    convex hull of its 8 corners' images, so without distortion the corners' pixels, computed exactly as
+    the per-voxel test computes them, bound every centre's pixel. (The earlier test bounded a block by a
+    sphere, whose square footprint has 3-4 times the area of the corners' rectangle: with it the same
+    box hierarchy carved walk in 17 ms instead of 10, squat in 36 instead of 28.) With distortion the
+    corners bound the box in the normalised image plane, and a first-order Taylor expansion about that
+    rectangle's centre plus the bound on the second derivatives (:func:`_curvature_tables`) bounds its
+    pixels (sampling the rectangle's border at 32 points instead, as the sphere test did: 20 ms rather
+    than 12 on walk_left_6cam_distorted). ok is False when the box comes nearer the camera's plane than
+    ``z_floor`` (:func:`_depth_floors`), reaches beyond the radius where the distortion does not fold, or
+    lies far off the image.
+    """
+    ulo, vlo, uhi, vhi, zmin = np.inf, np.inf, -np.inf, -np.inf, np.inf
+    for ci in (i0, i1):
+        for cj in (j0, j1):
+            a0 = tx[c, ci, 0] + ty[c, cj, 0]
+            a1 = tx[c, ci, 1] + ty[c, cj, 1]
+            a2 = tx[c, ci, 2] + ty[c, cj, 2]
+            for ck in (k0, k1):
+                xc2 = a2 + tz[c, ck, 2]
+                if not xc2 > z_floor[c]:
+                    return 0.0, 0.0, 0.0, 0.0, 0.0, False
+                xc0 = a0 + tz[c, ck, 0]
+                xc1 = a1 + tz[c, ck, 1]
+                if has_dist[c]:
+                    u, v = xc0 / xc2, xc1 / xc2  # normalised image plane
+                else:
+                    u, v = _pixel(xc0, xc1, xc2, intr, dist, has_dist, c)
+                ulo, uhi = min(ulo, u), max(uhi, u)
+                vlo, vhi = min(vlo, v), max(vhi, v)
+                zmin = min(zmin, xc2)
+    if has_dist[c]:
+        ex = max(abs(ulo), abs(uhi))
+        ey = max(abs(vlo), abs(vhi))
+        r_ex = np.sqrt(ex * ex + ey * ey)  # the farthest point of the rectangle from the optical axis
+        if not r_ex <= r_safe[c]:
+            return 0.0, 0.0, 0.0, 0.0, 0.0, False
+        xm, ym = 0.5 * (ulo + uhi), 0.5 * (vlo + vhi)
+        hx, hy = 0.5 * (uhi - ulo), 0.5 * (vhi - vlo)
+        um, vm, jux, juy, jvx, jvy = _pixel_jacobian(xm, ym, intr, dist, c)
+        b = min(int(r_ex / curv_dr[c]), curv.shape[1] - 1)
+        q = 0.5 * (hx + hy) * (hx + hy)
+        ru = abs(jux) * hx + abs(juy) * hy + curv[c, b, 0] * q
+        rv = abs(jvx) * hx + abs(jvy) * hy + curv[c, b, 1] * q
+        ulo, uhi, vlo, vhi = um - ru, um + ru, vm - rv, vm + rv
+    if not (abs(ulo) < 1e6 and abs(uhi) < 1e6 and abs(vlo) < 1e6 and abs(vhi) < 1e6):
+        return 0.0, 0.0, 0.0, 0.0, 0.0, False  # far off the image (or NaN): not worth bounding
+    return ulo, uhi, vlo, vhi, zmin, True
+
+
+@njit(cache=True, inline="always")
+def _box_rects(ulo, uhi, vlo, vhi, zmin, intr, radius, c):  # pragma: no cover - numba
+    """Inclusive pixel rectangles of a box with centre bounds from :func:`_box_bounds`: the one holding
+    every centre's pixel, and the one holding every voxel's footprint (the same for centre carving)."""
+    eps = 1e-6  # pixels: covers rounding differences between the bound's and the per-voxel arithmetic
+    p0 = int(np.floor(ulo + 0.5 - eps))
+    q0 = int(np.floor(vlo + 0.5 - eps))
+    p1 = int(np.floor(uhi + 0.5 + eps))
+    q1 = int(np.floor(vhi + 0.5 + eps))
+    if radius == 0:
+        return p0, q0, p1, q1, p0, q0, p1, q1
+    r = max(intr[c, 0], intr[c, 3]) * radius / zmin * 1.1 + 0.5 + eps  # the largest footprint's half-width
+    f0, g0 = int(np.floor(ulo - r + 0.5)), int(np.floor(vlo - r + 0.5))
+    f1, g1 = int(np.floor(uhi + r + 0.5)), int(np.floor(vhi + r + 0.5))
+    return p0, q0, p1, q1, f0, g0, f1, g1
+
+
+@njit(cache=True, inline="always")
+def _box_state(
+    tx, ty, tz, z_floor, c, i0, i1, j0, j1, k0, k1, intr, dist, has_dist, r_safe, curv, curv_dr, integral, offsets, crop_sizes, sizes,
+    radius,
+):  # pragma: no cover
+    """What camera c says about every voxel of a box: (state, fill).
+
+    _MISS when the rectangle of the voxels' footprints lies in the image and holds no silhouette pixel,
+    _UNSEEN when it lies wholly outside the image, _HIT when the rectangle of the centres' pixels lies in
+    the image and holds only silhouette pixels; else _UNKNOWN with the rectangle's silhouette fraction
+    (2.0 when it could not be bounded or straddles the image border), to order the cameras' tests.
+    """
+    ulo, uhi, vlo, vhi, zmin, ok = _box_bounds(tx, ty, tz, z_floor, c, i0, i1, j0, j1, k0, k1, intr, dist, has_dist, r_safe, curv, curv_dr)
+    if not ok:
+        return _UNKNOWN, 2.0
+    p0, q0, p1, q1, f0, g0, f1, g1 = _box_rects(ulo, uhi, vlo, vhi, zmin, intr, radius, c)
+    w, h = sizes[c, 0], sizes[c, 1]
+    if f1 < 0 or g1 < 0 or f0 >= w or g0 >= h:
+        return _UNSEEN, 0.0
+    fill = 2.0
+    s = 0
+    if f0 >= 0 and g0 >= 0 and f1 < w and g1 < h:
+        s = _rect_sum(integral, offsets, crop_sizes, c, f0, g0, f1, g1)
+        if s == 0:
+            return _MISS, 0.0
+        fill = s / ((f1 - f0 + 1) * (g1 - g0 + 1))
+    if p0 >= 0 and q0 >= 0 and p1 < w and q1 < h:  # (for centre carving the same rectangle as above)
+        if radius > 0:
+            s = _rect_sum(integral, offsets, crop_sizes, c, p0, q0, p1, q1)
+        if s == (p1 - p0 + 1) * (q1 - q0 + 1):
+            return _HIT, 1.0
+    return _UNKNOWN, fill
+
+
+@njit(cache=True)
+def _grid_windows(tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, sizes, radius):  # pragma: no cover
+    """Per camera, the image rectangle (u0, v0, u1, v1 inclusive) holding every pixel the per-voxel tests can
+    read (the pixels of the voxel centres, or their footprints): the whole image where it cannot be bounded."""
+    C = tx.shape[0]
+    win = np.empty((C, 4), np.int64)
+    for c in range(C):
+        ulo, uhi, vlo, vhi, zmin, ok = _box_bounds(
+            tx, ty, tz, z_floor, c, 0, tx.shape[1] - 1, 0, ty.shape[1] - 1, 0, tz.shape[1] - 1, intr, dist, has_dist, r_safe, curv, curv_dr
+        )
+        u0, v0, u1, v1 = 0, 0, sizes[c, 0] - 1, sizes[c, 1] - 1
+        if ok:
+            _, _, _, _, f0, g0, f1, g1 = _box_rects(ulo, uhi, vlo, vhi, zmin, intr, radius, c)
+            u0, v0, u1, v1 = max(f0, u0), max(g0, v0), min(f1, u1), min(g1, v1)
+        win[c, 0], win[c, 1], win[c, 2], win[c, 3] = u0, v0, u1, v1
+    return win
+
+
 @njit(cache=True, parallel=True)
 def _carve_blocks(
-    tx, ty, tz, intr, dist, has_dist, r_safe, masks, integral, offsets, crop_sizes, sizes, allowed_misses, block,
-    block_radius,
+    tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, masks, integral, offsets, crop_sizes, sizes, allowed_misses, radius,
+    block, leaf,
 ):  # pragma: no cover
-    """Centre carving, decided a block of ``block``³ voxels at a time where the block's footprint allows.
+    """Carving decided a box at a time where the boxes' footprints allow, refined by halving.
 
-    Each block is bounded by a sphere whose projection lies in a square footprint; if that square holds no
-    silhouette pixel (and lies in the image), every voxel of the block misses; if it holds only silhouette
-    pixels, every voxel hits. Only blocks with mixed footprints are carved voxel by voxel, with exactly the
-    per-voxel test of :func:`_carve_centres`, so the result is the same.
+    Every camera that says _MISS, _HIT or _UNSEEN for a box (:func:`_box_state`) decides all of its voxels at
+    once. When the misses carve the box away, or no camera is undecided, the box is done; otherwise it is
+    halved along each axis and the halves are tested again by the undecided cameras only, down to edge
+    ``leaf``, where each voxel runs the per-voxel test (:func:`_carve_centres`, or :func:`_footprint_test`
+    when ``radius`` > 0) for the undecided cameras: the result is the same as testing every voxel.
+    Undecided cameras are tested in increasing order of their silhouette fraction on the box, the likeliest
+    to miss first, as a voxel stops at its first miss (in camera order instead: walk 8.8 -> 9.8 ms, squat
+    11.9 -> 13.4 ms). Edges measured at grid 256 (walk, squat, walk_left_6cam_distorted, run_4cam): boxes
+    of 16, 8 and 4 tested, voxels of 2^3 boxes tested one by one; starting at 8 is 3-6 % slower, at 32
+    the same; also testing 2^3 boxes (leaf 1) 10-12 % slower, not testing 4^3 boxes (leaf 4) 35-50 %.
+    Per-voxel tests without the early exit (no unpredictable branch) were 20-27 % slower, camera-major
+    loops over a leaf's voxels 5-13 %.
     """
     C = tx.shape[0]
     nx, ny, nz = tx.shape[1], ty.shape[1], tz.shape[1]
     bx, by, bz = (nx + block - 1) // block, (ny + block - 1) // block, (nz + block - 1) // block
     out = np.zeros((nx, ny, nz), np.bool_)
-    half = (block - 1) / 2.0
-    for b in prange(bx * by * bz):
-        bi = b // (by * bz)
-        bj = (b // bz) % by
-        bk = b % bz
-        i0, j0, k0 = bi * block, bj * block, bk * block
-        i1, j1, k1 = min(i0 + block, nx), min(j0 + block, ny), min(k0 + block, nz)
-        # block centre in camera coordinates: interpolate the axis tables (they are affine in the index)
-        ci, cj, ck = i0 + half, j0 + half, k0 + half
-        misses = 0
-        full = 0
-        mixed = False
-        for c in range(C):
-            xc = np.empty(3)
-            for a in range(3):
-                sx = tx[c, 1, a] - tx[c, 0, a] if nx > 1 else 0.0
-                sy = ty[c, 1, a] - ty[c, 0, a] if ny > 1 else 0.0
-                sz = tz[c, 1, a] - tz[c, 0, a] if nz > 1 else 0.0
-                xc[a] = tx[c, 0, a] + sx * ci + ty[c, 0, a] + sy * cj + tz[c, 0, a] + sz * ck
-            u0, v0, u1, v1, ok = _sphere_footprint(xc[0], xc[1], xc[2], block_radius, intr, dist, has_dist, r_safe, c)
-            if not ok:
-                mixed = True  # block reaches behind the camera or into a distortion fold: decide per voxel
-                continue
-            inside_image = u0 >= 0 and v0 >= 0 and u1 < sizes[c, 0] and v1 < sizes[c, 1]
-            if not inside_image:
-                mixed = True
-                continue
-            s = _rect_sum(integral, offsets, crop_sizes, c, u0, v0, u1, v1)
-            if s == 0:
-                misses += 1
-                if misses > allowed_misses:
-                    break
-            elif s == (u1 - u0 + 1) * (v1 - v0 + 1):
-                full += 1
-            else:
-                mixed = True
-        if misses > allowed_misses:
-            continue  # the whole block is carved away
-        if not mixed and full >= 2:
-            for i in range(i0, i1):
-                for j in range(j0, j1):
-                    for k in range(k0, k1):
-                        out[i, j, k] = True
-            continue
-        for i in range(i0, i1):
-            for j in range(j0, j1):
-                for k in range(k0, k1):
-                    m = 0
-                    hits = 0
-                    for c in range(C):
-                        xc2 = tx[c, i, 2] + ty[c, j, 2] + tz[c, k, 2]
-                        if xc2 <= 0:
-                            continue
-                        xc0 = tx[c, i, 0] + ty[c, j, 0] + tz[c, k, 0]
-                        xc1 = tx[c, i, 1] + ty[c, j, 1] + tz[c, k, 1]
-                        u, v = _pixel(xc0, xc1, xc2, intr, dist, has_dist, c)
-                        ui = int(np.floor(u + 0.5))
-                        vi = int(np.floor(v + 0.5))
-                        if ui < 0 or vi < 0 or ui >= sizes[c, 0] or vi >= sizes[c, 1]:
-                            continue
-                        if _mask_at(masks, offsets, crop_sizes, c, ui, vi):
-                            hits += 1
-                        else:
+    levels = 0
+    e = block
+    while e > leaf:
+        e = (e + 1) // 2
+        levels += 1
+    cap = 7 * levels + 1  # a depth-first stack holds at most 7 siblings per level plus one
+    for col in prange(bx * by):
+        bi = col // by
+        bj = col % by
+        box = np.empty((cap, 7), np.int64)  # i0, i1, j0, j1, k0, k1 (exclusive ends), nominal edge
+        cams = np.empty((cap, C), np.int64)  # the undecided cameras, in test order
+        ncam = np.empty(cap, np.int64)
+        hits = np.empty(cap, np.int64)
+        misses = np.empty(cap, np.int64)
+        order = np.empty(C, np.int64)
+        fill = np.empty(C)
+        row = np.empty((C, 3))
+        for bk in range(bz):
+            box[0, 0], box[0, 1] = bi * block, min(bi * block + block, nx)
+            box[0, 2], box[0, 3] = bj * block, min(bj * block + block, ny)
+            box[0, 4], box[0, 5] = bk * block, min(bk * block + block, nz)
+            box[0, 6] = block
+            for c in range(C):
+                cams[0, c] = c
+            ncam[0], hits[0], misses[0] = C, 0, 0
+            top = 1
+            while top > 0:
+                top -= 1
+                i0, i1, j0, j1, k0, k1, e = box[top, 0], box[top, 1], box[top, 2], box[top, 3], box[top, 4], box[top, 5], box[top, 6]
+                h, m, n = hits[top], misses[top], 0
+                if e <= leaf:
+                    n = ncam[top]
+                    for q in range(n):
+                        order[q] = cams[top, q]
+                else:
+                    for q in range(ncam[top]):
+                        c = cams[top, q]
+                        state, f = _box_state(
+                            tx, ty, tz, z_floor, c, i0, i1 - 1, j0, j1 - 1, k0, k1 - 1, intr, dist, has_dist, r_safe, curv, curv_dr,
+                            integral, offsets, crop_sizes, sizes, radius,
+                        )
+                        if state == _MISS:
                             m += 1
                             if m > allowed_misses:
                                 break
-                    out[i, j, k] = m <= allowed_misses and hits >= 2
+                        elif state == _HIT:
+                            h += 1
+                        elif state == _UNKNOWN:
+                            p = n  # insertion by increasing silhouette fraction
+                            while p > 0 and fill[p - 1] > f:
+                                fill[p] = fill[p - 1]
+                                order[p] = order[p - 1]
+                                p -= 1
+                            fill[p] = f
+                            order[p] = c
+                            n += 1
+                    if m > allowed_misses:
+                        continue  # carved away
+                    if n == 0:
+                        if h >= 2:
+                            out[i0:i1, j0:j1, k0:k1] = True
+                        continue
+                    he = (e + 1) // 2
+                    for ci in range(i0, i1, he):
+                        for cj in range(j0, j1, he):
+                            for ck in range(k0, k1, he):
+                                box[top, 0], box[top, 1] = ci, min(ci + he, i1)
+                                box[top, 2], box[top, 3] = cj, min(cj + he, j1)
+                                box[top, 4], box[top, 5] = ck, min(ck + he, k1)
+                                box[top, 6] = he
+                                for q in range(n):
+                                    cams[top, q] = order[q]
+                                ncam[top], hits[top], misses[top] = n, h, m
+                                top += 1
+                    continue
+                for i in range(i0, i1):
+                    for j in range(j0, j1):
+                        for q in range(n):  # the first two sums of each voxel's camera coordinates, per row
+                            c = order[q]
+                            row[q, 0] = tx[c, i, 0] + ty[c, j, 0]
+                            row[q, 1] = tx[c, i, 1] + ty[c, j, 1]
+                            row[q, 2] = tx[c, i, 2] + ty[c, j, 2]
+                        for k in range(k0, k1):
+                            vm = m
+                            vh = h
+                            for q in range(n):
+                                c = order[q]
+                                xc0 = row[q, 0] + tz[c, k, 0]
+                                xc1 = row[q, 1] + tz[c, k, 1]
+                                xc2 = row[q, 2] + tz[c, k, 2]
+                                if radius > 0:
+                                    t = _footprint_test(
+                                        xc0, xc1, xc2, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, radius, c
+                                    )
+                                    if t == _HIT:
+                                        vh += 1
+                                        continue
+                                    if t == _UNSEEN:
+                                        continue
+                                else:
+                                    if xc2 <= 0:
+                                        continue
+                                    u, v = _pixel(xc0, xc1, xc2, intr, dist, has_dist, c)
+                                    ui = int(np.floor(u + 0.5))
+                                    vi = int(np.floor(v + 0.5))
+                                    if ui < 0 or vi < 0 or ui >= sizes[c, 0] or vi >= sizes[c, 1]:
+                                        continue
+                                    if _mask_at(masks, offsets, crop_sizes, c, ui, vi):
+                                        vh += 1
+                                        continue
+                                vm += 1
+                                if vm > allowed_misses:
+                                    break
+                            out[i, j, k] = vm <= allowed_misses and vh >= 2
     return out
 
 
