@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
             acc_rows.append((name, len(frames), ev))
             per_kp[name] = ev.per_keypoint_mm
         print(f"  {name}: done", file=sys.stderr, flush=True)
-    print(f"\nAccuracy (per-frame, no tracking; grid height {args.grid_height}, {args.thinning} thinning, every {args.step}th frame)\n")
+    print(f"\nAccuracy (per-frame, no tracking; grid height {args.grid_height}, {args.thinning} thinning, one frame in {args.step})\n")
     print("| capture | frames | MPJPE mm | PCK@50 % | PCK@100 % | presence % | L/R swapped % |")
     print("|---|---|---|---|---|---|---|")
     for name, n, ev in acc_rows:

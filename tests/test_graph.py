@@ -153,3 +153,54 @@ def test_keep_largest_component_drops_debris():
 def test_empty_skeleton_gives_empty_graph():
     sg = build_graph(np.zeros((5, 5, 5), bool))
     assert sg.graph.number_of_nodes() == 0 and len(sg.points) == 0
+
+
+def _merge_by_rescanning(sg, min_length: float) -> int:
+    """Rule 2 as first written: rescan every edge for the shortest junction link after each merge."""
+    from hullpose.simplify import _add_path_edge, dissolve, oriented_path
+
+    g = sg.graph
+    merged = 0
+    while True:
+        cand = [(d["length"], u, v, k) for u, v, k, d in g.edges(keys=True, data=True) if u != v and g.degree(u) >= 3 and g.degree(v) >= 3 and d["length"] < min_length]
+        if not cand:
+            return merged
+        _, u, v, k = min(cand)
+        path = g.edges[u, v, k]["path"]
+        g.remove_edge(u, v, k)
+        voxels = list(dict.fromkeys(g.nodes[u]["voxels"] + g.nodes[v]["voxels"] + list(path)))
+        for _, w, kw in list(g.edges(v, keys=True)):
+            p = oriented_path(g, v, w, kw) if w != v else list(g.edges[v, v, kw]["path"])
+            g.remove_edge(v, w, kw)
+            _add_path_edge(sg, u, u if w == v else w, p)
+        g.remove_node(v)
+        g.nodes[u]["voxels"] = voxels
+        g.nodes[u]["kind"] = "junction"
+        merged += 1
+        dissolve(sg, u)
+
+
+def _summary(sg):
+    g = sg.graph
+    nodes = sorted(tuple(sorted(d["voxels"])) for _, d in g.nodes(data=True))
+    edges = sorted(tuple(sorted((d["path"][0], d["path"][-1]))) + (round(d["length"], 9),) for _, _, d in g.edges(data=True))
+    return nodes, edges
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_merging_from_a_heap_equals_rescanning(seed):
+    """The heap of candidate links merges the same junctions as rescanning all edges after each merge."""
+    rng = np.random.default_rng(seed)
+    vol = np.zeros((40, 40, 40), bool)
+    for _ in range(6):  # random thick sticks: skeletons with many junctions, some close together
+        a, b = rng.uniform(4, 36, 3), rng.uniform(4, 36, 3)
+        t = np.linspace(0, 1, 80)[:, None]
+        for p in np.rint(a + t * (b - a)).astype(int):
+            vol[tuple(slice(max(c - 2, 0), c + 2) for c in p)] = True
+    skel = thin(vol)
+    a, b = build_graph(skel), build_graph(skel)
+    normalise_orientation(a)
+    normalise_orientation(b)
+    for length in (4.0, 8.0):
+        assert merge_close_junctions(a, length) == _merge_by_rescanning(b, length)
+        assert _summary(a) == _summary(b)

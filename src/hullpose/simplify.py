@@ -15,6 +15,8 @@ The rules are applied in turn until nothing changes. All lengths are in voxels.
 
 from __future__ import annotations
 
+import heapq
+
 import networkx as nx
 import numpy as np
 
@@ -103,18 +105,30 @@ def prune_short_branches(sg: SkeletonGraph, min_length: float, radius: np.ndarra
 
 
 def merge_close_junctions(sg: SkeletonGraph, min_length: float) -> int:
-    """Rule 2: contract edges shorter than ``min_length`` between two junctions into one junction node."""
+    """Rule 2: contract edges shorter than ``min_length`` between two junctions into one junction node.
+
+    Shortest first. The candidates wait in a heap and are re-checked when their turn comes (a merge
+    changes edges only around the merged node, where the new ones are pushed): a noisy skeleton has
+    thousands of edges and hundreds of merges, and rescanning every edge per merge took 17 ms a frame.
+    """
     g = sg.graph
+
+    def short_link(u, v, k) -> bool:
+        return u != v and g.has_edge(u, v, k) and g.degree(u) >= 3 and g.degree(v) >= 3 and g.edges[u, v, k]["length"] < min_length
+
+    def push_around(n) -> None:
+        if n in g:
+            for a, b, k, d in g.edges(n, keys=True, data=True):
+                if short_link(a, b, k):
+                    heapq.heappush(heap, (d["length"], a, b, k))
+
+    heap = [(d["length"], u, v, k) for u, v, k, d in g.edges(keys=True, data=True) if short_link(u, v, k)]
+    heapq.heapify(heap)
     merged = 0
-    while True:
-        cand = [
-            (d["length"], u, v, k)
-            for u, v, k, d in g.edges(keys=True, data=True)
-            if u != v and g.degree(u) >= 3 and g.degree(v) >= 3 and d["length"] < min_length
-        ]
-        if not cand:
-            return merged
-        _, u, v, k = min(cand)
+    while heap:
+        length, u, v, k = heapq.heappop(heap)
+        if not short_link(u, v, k) or g.edges[u, v, k]["length"] != length:
+            continue  # gone, or changed since it was pushed
         path = g.edges[u, v, k]["path"]
         g.remove_edge(u, v, k)
         voxels = list(dict.fromkeys(g.nodes[u]["voxels"] + g.nodes[v]["voxels"] + list(path)))
@@ -130,13 +144,17 @@ def merge_close_junctions(sg: SkeletonGraph, min_length: float) -> int:
         g.nodes[u]["pos"] = sg.points[voxels].mean(axis=0)
         g.nodes[u]["kind"] = "junction"
         merged += 1
-        dissolve(sg, u)
+        neighbours = set(g.neighbors(u))
+        if dissolve(sg, u):
+            for n in neighbours:
+                push_around(n)
+        else:
+            push_around(u)
+    return merged
 
 
-def _thickness(sg: SkeletonGraph, path: list[int], radius: np.ndarray | None) -> float:
-    """Mean hull radius along an edge's inner voxels (its length when no radius is given)."""
-    if radius is None:
-        return path_length(sg.points[path])
+def _thickness(sg: SkeletonGraph, path: list[int], radius: np.ndarray) -> float:
+    """Mean hull radius along an edge's inner voxels."""
     inner = path[1:-1] or path
     return float(radius[inner].mean())
 
@@ -167,7 +185,12 @@ def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None) -> int:
     while True:
         simple = nx.Graph()
         for u, v, k, d in g.edges(keys=True, data=True):
-            cost = _thickness(sg, d["path"], radius)
+            if radius is None:
+                cost = d["length"]
+            else:  # an edge keeps its path, so its thickness is computed once (a changed edge is a new dict)
+                if "thickness" not in d:
+                    d["thickness"] = _thickness(sg, d["path"], radius)
+                cost = d["thickness"]
             if simple.has_edge(u, v):  # two parallel paths: a 2-node loop
                 other = simple.edges[u, v]
                 # the thinner of two parallel paths goes; without radii, the longer (a detour)
