@@ -342,14 +342,17 @@ def register(
     def centroid_near(path_vox: list[int], arc: np.ndarray, s_from: float) -> np.ndarray | None:
         """Centroid of the hull voxels owned by the part of a (raw voxel) path beyond arc length s_from.
 
-        Only hull points within ``reach`` of the part's bounding box are looked at (a hand or a foot owns
-        nothing farther away): a tenth of the nearest-neighbour queries of assigning every hull point.
+        Only hull points near the part's bounding box are looked at: within twice the hull's largest
+        radius around the part (plus 2 % of the stature), at most ``reach`` (a hand or a foot owns
+        nothing farther away). An arm lying along the torso would otherwise bring in the whole torso
+        to be assigned: 4-8 ms a limb on a squat, 1-2 ms this way.
         """
         sel = np.asarray(path_vox)[arc >= s_from]
         if sel.size == 0:
             return None
         p = sg.points[sel]
-        box = np.all((sub >= p.min(axis=0) - reach) & (sub <= p.max(axis=0) + reach), axis=1)
+        margin = min(reach, 2.0 * float(radius[sel].max()) + 0.02 * H)
+        box = np.all((sub >= p.min(axis=0) - margin) & (sub <= p.max(axis=0) + margin), axis=1)
         cand = sub[box]
         m = np.isin(keep_vox[skel_tree.query(cand, k=1)[1]], sel) if len(cand) else np.zeros(0, bool)
         return cand[m].mean(axis=0) if m.sum() >= 5 else None
