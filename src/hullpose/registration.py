@@ -3,7 +3,8 @@
 Rules 4-6 of the reference method (section 3.2), after rules 1-3 (:mod:`hullpose.simplify`):
 
 4. the head is the end point whose surrounding hull fits a sphere best (of a head's size, near the top);
-5. the feet are the two end points farthest from the head along the graph; the other two are the hands;
+5. the feet are the two end points farthest from the head along the graph (of those, the pair whose
+   paths part latest and that stands lowest); the hands are ends branching off the trunk above them;
 6. intermediate joints (elbows, knees, ankles) at curvature extrema of the resampled branches.
 
 Beyond the method, so that every keypoint comes out in every frame where the body is visible:
@@ -12,8 +13,9 @@ Beyond the method, so that every keypoint comes out in every frame where the bod
   with a lower confidence;
 - hands, feet and head are centroids of the hull voxels around the end of their branch (the keypoints
   are body-part centres, not skeleton tips); the neck is the thinnest place between head and chest;
-- shoulders and hips are extrapolated along the upper arm and thigh axes from the elbows and knees
-  (the skeleton's arm and leg branches join the trunk at its medial axis, not at the joints);
+- shoulders come from the hull's cross-section at shoulder height; hips are extrapolated along the
+  thigh axes from the knees and averaged with a rigid trunk's length below the shoulders (the
+  skeleton's arm and leg branches join the trunk at its medial axis, not at the joints);
 - left and right are the person's own: the facing direction comes from the feet (toes point forward),
   else from the knees (they flex backwards);
 - each keypoint has a confidence in [0, 1] that says how it was found.
