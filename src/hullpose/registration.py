@@ -51,6 +51,10 @@ ANKLE_HEIGHT = 0.039
 #: Shoulder-joint centres to hip-joint centres: acromion height 0.818 H, the gleno-humeral centre about
 #: 0.03 H below it, hip joints at the greater trochanters' height 0.53 H.
 TRUNK = 0.26
+#: Facing: the weight of the knees' cue (relative to its weight alone) when the feet give a clear one.
+#: Chosen among 1, 0.5, 0.25 and 0 on all shared captures: 0.25 is best on both kick and dance_noisy
+#: and changes no other capture by more than 1 mm.
+KNEE_WEIGHT_GIVEN_FEET = 0.25
 #: Hull points farther than this (fraction of stature) from a hand's or foot's skeleton are not its own.
 OWNER_REACH = 0.15
 SKULL_BASE = 0.025  # the skull base above the middle of the neck
@@ -445,7 +449,9 @@ def register(
             t = (leg["mid1"] - leg["root"]) @ line / max(line @ line, 1e-9)
             d = leg["mid1"] - (leg["root"] + t * line)
             flat = d - (d @ up) * up
-            forward += 0.5 * flat / (0.05 * H)  # a 5 cm knee offset counts half a flat foot
+            # a 5 cm knee offset counts half a flat foot, and a quarter of that when the feet already
+            # say where the toes point: a raised, kicking knee points wherever the kick goes
+            forward += 0.5 * flat / (0.05 * H) * (KNEE_WEIGHT_GIVEN_FEET if foot_strength > 0.5 else 1.0)
     facing_conf = 0.9 if foot_strength > 0.5 else 0.6
     if np.linalg.norm(forward) < 1e-9:
         forward = np.cross(up, np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0]))
