@@ -388,6 +388,9 @@ def register(
         chest_s = 0.35 * trunk_arc[-1]
     # neck: the thinnest place of the trunk between the head end and the chest
     r_trunk = surf_tree.query(trunk, k=1)[0]
+    # smoothed along the trunk (the resampled curve has one point per voxel): a notch that a ragged mask
+    # cut into the hull is not the neck
+    r_trunk = gaussian_filter1d(r_trunk.astype(float), 0.015 * H, mode="nearest")
     lo, hi = 0.25 * chest_s, 0.95 * chest_s
     win = (trunk_arc >= lo) & (trunk_arc <= hi)
     if win.any():
