@@ -156,8 +156,9 @@ def test_empty_skeleton_gives_empty_graph():
 
 
 def _merge_by_rescanning(sg, min_length: float) -> int:
-    """Rule 2 as first written: rescan every edge for the shortest junction link after each merge."""
-    from hullpose.simplify import _add_path_edge, dissolve, oriented_path
+    """Rule 2 as first written: rescan every edge for the shortest junction link after each merge
+    (the same contraction; only the choice of the next link differs)."""
+    from hullpose.simplify import contract_link, dissolve
 
     g = sg.graph
     merged = 0
@@ -166,16 +167,7 @@ def _merge_by_rescanning(sg, min_length: float) -> int:
         if not cand:
             return merged
         _, u, v, k = min(cand)
-        path = g.edges[u, v, k]["path"]
-        g.remove_edge(u, v, k)
-        voxels = list(dict.fromkeys(g.nodes[u]["voxels"] + g.nodes[v]["voxels"] + list(path)))
-        for _, w, kw in list(g.edges(v, keys=True)):
-            p = oriented_path(g, v, w, kw) if w != v else list(g.edges[v, v, kw]["path"])
-            g.remove_edge(v, w, kw)
-            _add_path_edge(sg, u, u if w == v else w, p)
-        g.remove_node(v)
-        g.nodes[u]["voxels"] = voxels
-        g.nodes[u]["kind"] = "junction"
+        contract_link(sg, u, v, k)
         merged += 1
         dissolve(sg, u)
 

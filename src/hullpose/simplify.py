@@ -104,6 +104,23 @@ def prune_short_branches(sg: SkeletonGraph, min_length: float, radius: np.ndarra
             removed += 1
 
 
+def contract_link(sg: SkeletonGraph, u, v, k) -> None:
+    """Contract edge ``(u, v, k)``: node ``v`` joins junction ``u`` (its voxels and the edge's), and v's
+    other edges now end at ``u``."""
+    g = sg.graph
+    path = g.edges[u, v, k]["path"]
+    g.remove_edge(u, v, k)
+    voxels = list(dict.fromkeys(g.nodes[u]["voxels"] + g.nodes[v]["voxels"] + list(path)))
+    for _, w, kw in list(g.edges(v, keys=True)):
+        p = oriented_path(g, v, w, kw) if w != v else list(g.edges[v, v, kw]["path"])
+        g.remove_edge(v, w, kw)
+        _add_path_edge(sg, u, u if w == v else w, p)
+    g.remove_node(v)
+    g.nodes[u]["voxels"] = voxels
+    g.nodes[u]["pos"] = sg.points[voxels].mean(axis=0)
+    g.nodes[u]["kind"] = "junction"
+
+
 def merge_close_junctions(sg: SkeletonGraph, min_length: float) -> int:
     """Rule 2: contract edges shorter than ``min_length`` between two junctions into one junction node.
 
@@ -129,20 +146,7 @@ def merge_close_junctions(sg: SkeletonGraph, min_length: float) -> int:
         length, u, v, k = heapq.heappop(heap)
         if not short_link(u, v, k) or g.edges[u, v, k]["length"] != length:
             continue  # gone, or changed since it was pushed
-        path = g.edges[u, v, k]["path"]
-        g.remove_edge(u, v, k)
-        voxels = list(dict.fromkeys(g.nodes[u]["voxels"] + g.nodes[v]["voxels"] + list(path)))
-        for _, w, kw in list(g.edges(v, keys=True)):
-            p = oriented_path(g, v, w, kw) if w != v else list(g.edges[v, v, kw]["path"])
-            g.remove_edge(v, w, kw)
-            if w == v:
-                _add_path_edge(sg, u, u, p)
-            else:
-                _add_path_edge(sg, u, w, p)
-        g.remove_node(v)
-        g.nodes[u]["voxels"] = voxels
-        g.nodes[u]["pos"] = sg.points[voxels].mean(axis=0)
-        g.nodes[u]["kind"] = "junction"
+        contract_link(sg, u, v, k)
         merged += 1
         neighbours = set(g.neighbors(u))
         if dissolve(sg, u):
