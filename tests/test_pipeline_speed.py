@@ -23,7 +23,15 @@ from hullpose.cameras import Camera, CameraGroup, look_at
 from hullpose.carving import visual_hull
 from hullpose.errors import CaptureError, ReconstructionError
 from hullpose.pipeline import PipelineOptions, Reconstructor
-from hullpose.silhouettes import _disk, binarize_mask, clean_silhouette, close_gaps, fill_small_holes, subtract_background
+from hullpose.silhouettes import (
+    _disk,
+    binarize_mask,
+    clean_silhouette,
+    close_gaps,
+    close_ragged,
+    fill_small_holes,
+    subtract_background,
+)
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -129,6 +137,10 @@ def test_close_gaps_matches_the_full_copy(seed):
 
 # --- Reconstructor.silhouettes: threads versus the plain loop -----------------------------------------------
 def _plain_silhouettes(rec: Reconstructor, frame: int) -> list[np.ndarray]:
+    return close_ragged(_plain_raw_silhouettes(rec, frame), rec.options.ragged)[0]
+
+
+def _plain_raw_silhouettes(rec: Reconstructor, frame: int) -> list[np.ndarray]:
     cap, n = rec.capture, len(rec.capture.cameras)
     if rec.source == "mask":
         return [fill_small_holes_reference(binarize_mask(cap.read_mask(i, frame)), rec.options.mask_hole_fraction) for i in range(n)]

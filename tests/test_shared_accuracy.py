@@ -5,7 +5,8 @@ Each case is a frame where an earlier version of a registration rule went wrong:
 * wave_video: loops of the hull near the chest, where cutting the loop's shortest branch instead of its
   thinnest routed the trunk through a detour (stature 2.2 m, hips half a metre off);
 * kick 30: a split toe of the raised foot taken as the second hand;
-* raise_hands_rgb 9, wave_video 12, 33: hands level with the head, or a ridge on the torso, taken as the head.
+* raise_hands_rgb 9, wave_video 12, 33: hands level with the head, or a ridge on the torso, taken as the head;
+* dance_noisy 0, 18, 40: ragged masks carved slots into the hull (110-340 mm before their closing).
 
 The bounds are loose (the README's table has the measured numbers); they fail when a rule breaks, not
 when a joint moves by a centimetre. Skipped without ../shared/data.
@@ -27,6 +28,7 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"shared data not found at {DATA}")
 
 CASES = [("walk", 0), ("walk", 30), ("wave_video", 3), ("wave_video", 9), ("wave_video", 12), ("wave_video", 30), ("wave_video", 33), ("kick", 30), ("raise_hands_rgb", 9), ("run_4cam", 0)]
+CASES += [("dance_noisy", 0), ("dance_noisy", 18), ("dance_noisy", 40)]
 
 
 @pytest.fixture(scope="module")
@@ -50,3 +52,10 @@ def test_frame_is_registered_within_bounds(reconstructors, name, frame):
     assert err.mean() < 80, f"MPJPE {err.mean():.0f} mm"
     for part in ("head", "left_hand", "right_hand", "left_foot", "right_foot", "pelvis"):
         assert err[INDEX[part]] < 200, f"{part}: {err[INDEX[part]]:.0f} mm"  # a wrong end is 300+ mm off
+
+
+def test_only_ragged_masks_are_closed(reconstructors):
+    noisy, _ = _frame(reconstructors, "dance_noisy", 0)
+    clean, _ = _frame(reconstructors, "walk", 0)
+    assert any(n.startswith("ragged silhouettes closed") for n in noisy.notes)
+    assert not any(n.startswith("ragged") for n in clean.notes)

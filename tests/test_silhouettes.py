@@ -210,3 +210,89 @@ def test_close_gaps_seals_thin_cracks_but_keeps_real_gaps():
     added = np.argwhere(out & ~m)
     assert len(added) >= 36 and np.all(added[:, 1] == 30)  # only the crack was filled
     assert np.array_equal(close_gaps(m, 0), m)
+
+
+# --- ragged silhouettes ------------------------------------------------------------------------------------
+def _ragged(mask: np.ndarray, seed: int, per_100px: float = 6.0, bulges: bool = True) -> np.ndarray:
+    """Segmentation noise along the whole outline: rectangles of 2-10 px bitten out of (or stuck onto) it."""
+    rng = np.random.default_rng(seed)
+    m8 = mask.astype(np.uint8)
+    ys, xs = np.nonzero(m8 - cv2.erode(m8, np.ones((3, 3), np.uint8)))
+    out = mask.copy()
+    for k in rng.choice(len(ys), size=int(len(ys) * per_100px / 100), replace=False):
+        h, w = rng.integers(2, 11, size=2)
+        y0, x0 = max(ys[k] - h // 2, 0), max(xs[k] - w // 2, 0)
+        out[y0 : y0 + h, x0 : x0 + w] = bulges and rng.random() < 0.5
+    return out
+
+
+@pytest.fixture(scope="module")
+def smooth_masks():
+    cams = syn.ring_cameras(4, size=(1280, 960))
+    return syn.render_masks(cams, syn.motion_pose("walk", 10, 30.0))
+
+
+def test_boundary_roughness_tells_ragged_outlines_from_smooth_ones(smooth_masks):
+    from hullpose.silhouettes import RaggedParams, boundary_roughness
+
+    limit = RaggedParams().roughness
+    for i, m in enumerate(smooth_masks):
+        assert boundary_roughness(m) < limit / 2
+        assert boundary_roughness(_ragged(m, seed=i)) > 1.5 * limit
+    assert boundary_roughness(np.zeros((50, 60), bool)) == 0.0
+
+
+def test_notch_radii_are_the_notches_half_widths():
+    from hullpose.silhouettes import notch_radii
+
+    m = np.zeros((300, 400), bool)
+    m[50:250, 50:350] = True
+    m[50:90, 100:110] = False  # 10 px wide: half-width 5
+    m[50:90, 200:220] = False  # 20 px wide: half-width 10
+    radii = np.sort(notch_radii(m, max_radius=16))
+    assert len(radii) == 2
+    np.testing.assert_allclose(radii, [5, 10], atol=1.0)
+    # a closing of 8 px fills the narrow notch and only the corners at the wide one's mouth
+    assert notch_radii(m, max_radius=8).max() == pytest.approx(5, abs=1.0)
+    assert len(notch_radii(np.zeros((20, 20), bool))) == 0
+
+
+def test_disk_closing_from_distance_transforms_matches_opencv(smooth_masks):
+    from hullpose.silhouettes import _closed, _crop, _disk
+
+    for m in smooth_masks[:2]:
+        crop = _crop(_ragged(m, seed=7), 13)
+        ours = _closed(cv2.distanceTransform(1 - crop, cv2.DIST_L2, cv2.DIST_MASK_PRECISE), 12)
+        theirs = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(12)).astype(bool)
+        assert np.count_nonzero(ours != theirs) < 0.01 * np.count_nonzero(theirs)
+
+
+def test_close_ragged_leaves_smooth_masks_alone(smooth_masks):
+    from hullpose.silhouettes import close_ragged
+
+    out, radius = close_ragged(smooth_masks)
+    assert radius == 0
+    assert all(a is b for a, b in zip(out, smooth_masks))
+
+
+def test_close_ragged_closes_the_bites_of_ragged_masks(smooth_masks):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hullpose.silhouettes import RaggedParams, close_ragged
+
+    bitten = [_ragged(m, seed=i, bulges=False) for i, m in enumerate(smooth_masks)]
+    bitten[0] = smooth_masks[0]  # one clean camera among ragged ones stays untouched
+    out, radius = close_ragged(bitten)
+    assert 5 <= radius <= RaggedParams().max_radius  # bites of 2-10 px: half-widths up to 5 px
+    assert out[0] is bitten[0]
+    for m, b, o in zip(smooth_masks[1:], bitten[1:], out[1:]):
+        assert (o >= b).all()  # a closing only adds
+        lost_before = 1 - np.count_nonzero(b & m) / np.count_nonzero(m)
+        lost_after = 1 - np.count_nonzero(o & m) / np.count_nonzero(m)
+        assert lost_before > 0.03 and lost_after < 0.5 * lost_before  # bites at convex corners are no notches
+        assert iou(o, m) > iou(b, m)  # despite what it adds in real concavities (between the legs)
+    with ThreadPoolExecutor(2) as pool:
+        threaded, r2 = close_ragged(bitten, per_mask=lambda fn, n: list(pool.map(fn, range(n))))
+    assert r2 == radius and all((a == b).all() for a, b in zip(threaded, out))
+    off, r0 = close_ragged(bitten, RaggedParams(roughness=0))
+    assert r0 == 0 and all(a is b for a, b in zip(off, bitten))

@@ -23,7 +23,9 @@ from hullpose.carving import visual_hull
 from hullpose.errors import CaptureError, HullposeError
 from hullpose.silhouettes import (
     AdaptiveBackground,
+    RaggedParams,
     SubtractionParams,
+    close_ragged,
     fill_small_holes,
     subtract_background,
 )
@@ -47,6 +49,8 @@ class PipelineOptions:
     #: Given masks: enclosed holes smaller than this share of the silhouette's area are filled (mask
     #: noise; each such hole would carve a tunnel through the hull).
     mask_hole_fraction: float = 0.001
+    #: Ragged silhouettes (noisy segmentation along the whole outline) are closed at their notches' scale.
+    ragged: RaggedParams = field(default_factory=RaggedParams)
     #: Thinning algorithm (see :func:`hullpose.thinning.thin`).
     thinning: str = "2-subiteration"
     #: Pin the tops of the hull's upward peaks during thinning, so the head always keeps a branch.
@@ -120,8 +124,8 @@ class Reconstructor:
     #: Worker threads of :meth:`silhouettes`, made on first use (one per CPU core, at most one per camera).
     _pool: ThreadPoolExecutor | None = None
 
-    def _per_camera(self, fn: Callable[[int], np.ndarray]) -> list[np.ndarray]:
-        """``[fn(i) for i in range(n_cameras)]``, the cameras spread over a few threads.
+    def _per_camera(self, fn: Callable[[int], np.ndarray], n: int | None = None) -> list[np.ndarray]:
+        """``[fn(i) for i in range(n)]`` (default: one per camera), the cameras spread over a few threads.
 
         PNG/JPEG decoding (``cv2.imread``), video decoding and the OpenCV image operations release the GIL,
         so the cameras' silhouettes are made concurrently. Measured on the shared 8-camera 1600x1200
@@ -130,7 +134,7 @@ class Reconstructor:
         (326 -> 337, within noise: MOG2 already runs in parallel inside OpenCV). Results come back in camera
         order, and the first failing camera (by index) raises, as in a plain loop.
         """
-        n = len(self.capture.cameras)
+        n = len(self.capture.cameras) if n is None else n
         workers = min(n, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
         if workers <= 1:
             return [fn(i) for i in range(n)]
@@ -140,19 +144,25 @@ class Reconstructor:
 
     def silhouettes(self, frame: int) -> list[np.ndarray]:
         """One boolean silhouette per camera for ``frame``."""
+        return self._silhouettes(frame)[0]
+
+    def _silhouettes(self, frame: int) -> tuple[list[np.ndarray], int]:
+        """The silhouettes, and the radius (pixels) ragged ones were closed with (0: none was ragged)."""
         cap = self.capture
         if self.source == "mask":
             frac = self.options.mask_hole_fraction
             # read_mask gives a fresh boolean array already (binarize_mask would only copy it)
-            return self._per_camera(lambda i: fill_small_holes(cap.read_mask(i, frame), frac))
-        if self.source == "subtract":
+            masks = self._per_camera(lambda i: fill_small_holes(cap.read_mask(i, frame), frac))
+        elif self.source == "subtract":
             if self._plates is None:
                 self._plates = self._per_camera(cap.read_background)
             params = self.options.subtraction
-            return self._per_camera(lambda i: subtract_background(cap.read_image(i, frame), self._plates[i], params))
-        if self._adaptive is None:
-            self._adaptive = self._learn_adaptive()
-        return self._per_camera(lambda i: self._adaptive[i].apply(cap.read_image(i, frame)))
+            masks = self._per_camera(lambda i: subtract_background(cap.read_image(i, frame), self._plates[i], params))
+        else:
+            if self._adaptive is None:
+                self._adaptive = self._learn_adaptive()
+            masks = self._per_camera(lambda i: self._adaptive[i].apply(cap.read_image(i, frame)))
+        return close_ragged(masks, self.options.ragged, per_mask=self._per_camera)
 
     def _learn_adaptive(self, samples: int = 60) -> list[AdaptiveBackground]:
         frames = self.capture.frames
@@ -179,8 +189,10 @@ class Reconstructor:
         stage = "silhouettes"
         try:
             t = time.perf_counter()
-            masks = self.silhouettes(frame)
+            masks, ragged_radius = self._silhouettes(frame)
             res.timings["silhouettes"] = time.perf_counter() - t
+            if ragged_radius:
+                res.notes.append(f"ragged silhouettes closed with a {ragged_radius}-pixel disk")
             stage = "hull"
             t = time.perf_counter()
             hull = self.hull(masks)

@@ -240,7 +240,7 @@ def register(
     surf = surface_voxels(hull.occupancy)
     surf_tree = cKDTree(surf, balanced_tree=False, compact_nodes=False)  # 2x faster to build; as fast to query
     radius = surf_tree.query(sg.points, k=1)[0]
-    counts = simplify(sg, prune_length=params.prune_voxels * scale, merge_length=params.merge_voxels * scale, radius=radius)
+    counts = simplify(sg, prune_length=params.prune_voxels * scale, merge_length=params.merge_voxels * scale, radius=radius, keep_length=(float(__import__("os").environ["KEEP"]) * scale if __import__("os").environ.get("KEEP") else None))
     notes = [f"graph: {counts['pruned']} short branches pruned, {counts['merged']} junctions merged, {counts['loops']} loops broken"]
     g = sg.graph
     ends = [n for n in g.nodes if g.degree(n) == 1]

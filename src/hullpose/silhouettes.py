@@ -10,6 +10,7 @@ brightness a lot. A global gain (camera auto-exposure) is estimated first and di
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -136,6 +137,140 @@ def close_gaps(mask: np.ndarray, radius: int) -> np.ndarray:
     out = np.zeros(m.shape, bool)
     np.logical_or(m[y : y + h, x : x + w], closed, out=out[y : y + h, x : x + w])
     return out
+
+
+def _crop(mask: np.ndarray, pad: int) -> np.ndarray | None:
+    """The silhouette's bounding rectangle with ``pad`` pixels of background around it (uint8), or None."""
+    m = np.ascontiguousarray(mask, bool)
+    x, y, w, h = cv2.boundingRect(m.view(np.uint8))
+    if w == 0 or h == 0:
+        return None
+    crop = np.zeros((h + 2 * pad, w + 2 * pad), np.uint8)
+    crop[pad:-pad, pad:-pad] = m[y : y + h, x : x + w]
+    return crop
+
+
+def _size(mask: np.ndarray) -> int:
+    _, _, w, h = cv2.boundingRect(np.ascontiguousarray(mask, bool).view(np.uint8))
+    return max(w, h)
+
+
+def boundary_roughness(mask: np.ndarray) -> float:
+    """Share of a silhouette's boundary pixels that a 1-pixel opening and closing changes (0 for no silhouette).
+
+    A rendered or well-segmented outline is smooth at the pixel scale, with a few small bites at fingers
+    and creases: 0.002-0.06 per mask on the shared captures, 0.008-0.04 on the real dancer frame. Noisy
+    segmentation bites into and bulges out of the whole outline: 0.11-0.17 on every mask of dance_noisy.
+    """
+    crop = _crop(mask, 2)
+    if crop is None:
+        return 0.0
+    ring = cv2.subtract(crop, cv2.erode(crop, np.ones((3, 3), np.uint8)))
+    n_boundary = cv2.countNonZero(ring)
+    k = _disk(1)
+    smooth = cv2.morphologyEx(cv2.morphologyEx(crop, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
+    changed = cv2.bitwise_and(cv2.absdiff(smooth, crop), cv2.dilate(ring, np.ones((3, 3), np.uint8)))
+    return cv2.countNonZero(changed) / max(n_boundary, 1)
+
+
+def _notch_geometry(mask: np.ndarray, max_radius: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Notch half-widths (see :func:`notch_radii`) and the distance of each pixel of the padded crop to
+    the silhouette (None without a silhouette)."""
+    crop = _crop(mask, max_radius + 1)
+    if crop is None:
+        return np.zeros(0), None
+    # a closing by a disk from two exact Euclidean distance transforms, not cv2.morphologyEx: a 33x33
+    # elliptic kernel took 6.2 ms on a 660x360 crop, the transforms 3.1 ms (and one is needed anyway)
+    dist = cv2.distanceTransform(1 - crop, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    notches = (_closed(dist, max_radius) & ~crop.view(bool)).view(np.uint8)
+    n, labels = cv2.connectedComponents(notches, connectivity=8)
+    if n <= 1:
+        return np.zeros(0), dist
+    inside = labels > 0
+    lab = labels[inside]
+    widest = np.zeros(n)
+    np.maximum.at(widest, lab, dist[inside])
+    area = np.bincount(lab, minlength=n)
+    return widest[1:][area[1:] >= 3], dist
+
+
+def _closed(dist: np.ndarray, radius: float) -> np.ndarray:
+    """The closing by a disk of ``radius`` of the silhouette whose distance transform is ``dist``:
+    the dilation is ``dist <= radius``; its erosion keeps what lies farther than ``radius`` from outside it."""
+    dilated = (dist <= radius).view(np.uint8)
+    return cv2.distanceTransform(dilated, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) > radius
+
+
+def notch_radii(mask: np.ndarray, max_radius: int = 16) -> np.ndarray:
+    """Half-widths (pixels) of a silhouette's notches: the background regions that a closing with a disk
+    of ``max_radius`` fills, each measured by its largest distance to the silhouette (regions of fewer than
+    3 pixels are left out). A closing with a disk of radius ``r`` fills the notches of half-width below ``r``.
+    """
+    return _notch_geometry(mask, max_radius)[0]
+
+
+@dataclass(frozen=True)
+class RaggedParams:
+    """When and how much :func:`close_ragged` closes a frame's silhouettes."""
+
+    #: A mask whose :func:`boundary_roughness` exceeds this is ragged (clean ones: at most 0.06 measured;
+    #: dance_noisy's: at least 0.11). 0 disables the closing.
+    roughness: float = 0.08
+    #: Ragged masks are closed with a disk as wide as this percentile of their notches' half-widths.
+    notch_percentile: float = 98.0
+    #: Largest closing radius (pixels) considered.
+    max_radius: int = 16
+    #: Silhouettes whose bounding rectangle is smaller than this (longest side, pixels) are never judged:
+    #: there a limb is a few pixels wide and the pixel grid alone makes a smooth outline rough (a rendered
+    #: walker 75 px tall: 0.07-0.24; 150 px: 0.02-0.06; 300 px and more: at most 0.02).
+    min_size: int = 150
+
+
+def close_ragged(
+    masks: list[np.ndarray],
+    params: RaggedParams = RaggedParams(),
+    per_mask: Callable[[Callable[[int], object], int], list] | None = None,
+) -> tuple[list[np.ndarray], int]:
+    """Close the ragged silhouettes of one frame; returns the masks and the closing radius (0: none ragged).
+
+    The visual hull is the intersection of all cameras' silhouettes, so a notch in any one mask carves
+    a slot into the hull, and the slots' ridges become loops and false branches of the skeleton (the
+    bulges are harmless: the other cameras carve them). On ragged masks nearly every notch must close:
+    the radius is a high percentile of the notches' half-widths, pooled over the frame's ragged masks,
+    so it follows the noise's own scale (9-13 px on dance_noisy). Smooth masks are left as they are: on
+    them a closing that wide would also fill the real gaps between limbs held close together.
+
+    ``per_mask(fn, n)`` computes ``[fn(i) for i in range(n)]``, e.g. over threads.
+    """
+    masks = list(masks)
+    if per_mask is None:
+        per_mask = lambda fn, n: [fn(i) for i in range(n)]  # noqa: E731
+    if params.roughness <= 0:
+        return masks, 0
+    def ragged_at(i: int) -> bool:
+        return _size(masks[i]) >= params.min_size and boundary_roughness(masks[i]) > params.roughness
+
+    ragged = [i for i, r in enumerate(per_mask(ragged_at, len(masks))) if r]
+    if not ragged:
+        return masks, 0
+    geometry = dict(zip(ragged, per_mask(lambda k: _notch_geometry(masks[ragged[k]], params.max_radius), len(ragged))))
+    radii = np.concatenate([geometry[i][0] for i in ragged])
+    if len(radii) == 0:
+        return masks, 0
+    radius = int(min(np.ceil(np.percentile(radii, params.notch_percentile)), params.max_radius))
+
+    def close(i: int) -> np.ndarray:
+        dist = geometry[i][1]
+        if dist is None:
+            return masks[i]
+        pad = params.max_radius + 1
+        x, y, w, h = cv2.boundingRect(np.ascontiguousarray(masks[i], bool).view(np.uint8))
+        out = np.array(masks[i], bool)
+        out[y : y + h, x : x + w] |= _closed(dist, radius)[pad:-pad, pad:-pad]
+        return out
+
+    closed = dict(zip(ragged, per_mask(lambda k: close(ragged[k]), len(ragged))))
+    return [closed.get(i, m) for i, m in enumerate(masks)], radius
 
 
 def subtract_background(
