@@ -270,8 +270,8 @@ def test_disk_closing_from_distance_transforms_matches_opencv(smooth_masks):
 def test_close_ragged_leaves_smooth_masks_alone(smooth_masks):
     from hullpose.silhouettes import close_ragged
 
-    out, radius = close_ragged(smooth_masks)
-    assert radius == 0
+    out, radii = close_ragged(smooth_masks)
+    assert radii == [0] * len(smooth_masks)
     assert all(a is b for a, b in zip(out, smooth_masks))
 
 
@@ -282,8 +282,10 @@ def test_close_ragged_closes_the_bites_of_ragged_masks(smooth_masks):
 
     bitten = [_ragged(m, seed=i, bulges=False) for i, m in enumerate(smooth_masks)]
     bitten[0] = smooth_masks[0]  # one clean camera among ragged ones stays untouched
-    out, radius = close_ragged(bitten)
+    out, radii = close_ragged(bitten)
+    radius = radii[1]
     assert 5 <= radius <= RaggedParams().max_radius  # bites of 2-10 px: half-widths up to 5 px
+    assert radii == [0] + [radius] * (len(bitten) - 1)
     assert out[0] is bitten[0]
     for m, b, o in zip(smooth_masks[1:], bitten[1:], out[1:]):
         assert (o >= b).all()  # a closing only adds
@@ -293,6 +295,6 @@ def test_close_ragged_closes_the_bites_of_ragged_masks(smooth_masks):
         assert iou(o, m) > iou(b, m)  # despite what it adds in real concavities (between the legs)
     with ThreadPoolExecutor(2) as pool:
         threaded, r2 = close_ragged(bitten, per_mask=lambda fn, n: list(pool.map(fn, range(n))))
-    assert r2 == radius and all((a == b).all() for a, b in zip(threaded, out))
+    assert r2 == radii and all((a == b).all() for a, b in zip(threaded, out))
     off, r0 = close_ragged(bitten, RaggedParams(roughness=0))
-    assert r0 == 0 and all(a is b for a, b in zip(off, bitten))
+    assert r0 == [0] * len(bitten) and all(a is b for a, b in zip(off, bitten))

@@ -25,6 +25,7 @@ the grid's footprint in each image (:func:`_grid_windows`) before their bounding
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -672,6 +673,7 @@ def visual_hull(
     conservative: bool = False,
     margin_voxels: int = 2,
     close_voxels: float = 1.0,
+    closed_px: Sequence[int] | None = None,
 ) -> Volume:
     """The visual hull of one frame on the adaptive grid of section 4.1 of the reference method.
 
@@ -679,7 +681,9 @@ def visual_hull(
     ``margin_voxels``; its longest side has ``grid_height`` voxels. Before carving, each silhouette is
     closed (:func:`hullpose.silhouettes.close_gaps`) with a radius of ``close_voxels`` voxels as seen by
     that camera at the person's distance: cracks narrower than a voxel cannot be represented on the grid,
-    and carved in they would cut spurious tunnels through the hull.
+    and carved in they would cut spurious tunnels through the hull. A mask that ``closed_px`` says was
+    closed with a disk at least that wide already is not closed again (a closing by a disk contains the
+    closing by any smaller disk).
 
     Raises
     ------
@@ -692,10 +696,9 @@ def visual_hull(
     origin, voxel, shape = grid_for_box(box.lo - pad, box.hi + pad, grid_height + 2 * margin_voxels)
     if close_voxels > 0:
         centre = (box.lo + box.hi) / 2
-        masks = [
-            close_gaps(m, int(round(close_voxels * max(cam.K[0, 0], cam.K[1, 1]) * voxel / np.linalg.norm(cam.center - centre))))
-            for cam, m in zip(cameras, masks)
-        ]
+        done = list(closed_px) if closed_px is not None else [0] * len(masks)
+        radii = [int(round(close_voxels * max(cam.K[0, 0], cam.K[1, 1]) * voxel / np.linalg.norm(cam.center - centre))) for cam in cameras]
+        masks = [m if done[i] >= radii[i] else close_gaps(m, radii[i]) for i, m in enumerate(masks)]
     occ = carve(cameras, masks, origin, voxel, shape, min_views=min_views, conservative=conservative)
     if not occ.any():
         raise ReconstructionError("the visual hull is empty: the silhouettes do not agree on any voxel (check calibration and masks)")

@@ -505,7 +505,7 @@ def _frame_volumes(args, *, skeleton: bool):
     options = _options(args, cap)
     _check_frame(cap, args.frame)
     rec = Reconstructor(cap, options)
-    hull = rec.hull(rec.silhouettes(args.frame))
+    hull = rec.hull(*rec.silhouettes_and_closing(args.frame))
     return cap, hull, (rec.skeleton(hull) if skeleton else None)
 
 

@@ -144,10 +144,10 @@ class Reconstructor:
 
     def silhouettes(self, frame: int) -> list[np.ndarray]:
         """One boolean silhouette per camera for ``frame``."""
-        return self._silhouettes(frame)[0]
+        return self.silhouettes_and_closing(frame)[0]
 
-    def _silhouettes(self, frame: int) -> tuple[list[np.ndarray], int]:
-        """The silhouettes, and the radius (pixels) ragged ones were closed with (0: none was ragged)."""
+    def silhouettes_and_closing(self, frame: int) -> tuple[list[np.ndarray], list[int]]:
+        """The silhouettes, and the radius (pixels) each was closed with for being ragged (0: not ragged)."""
         cap = self.capture
         if self.source == "mask":
             frac = self.options.mask_hole_fraction
@@ -173,9 +173,12 @@ class Reconstructor:
                 model.learn(self.capture.read_image(i, f))
         return models
 
-    def hull(self, masks: list[np.ndarray]) -> Volume:
+    def hull(self, masks: list[np.ndarray], closed_px: list[int] | None = None) -> Volume:
+        """The visual hull; ``closed_px``: the radius each mask was closed with already (see ``visual_hull``)."""
         o = self.options
-        return visual_hull(self.capture.cameras, masks, grid_height=o.grid_height, min_views=o.min_views, conservative=o.conservative)
+        return visual_hull(
+            self.capture.cameras, masks, grid_height=o.grid_height, min_views=o.min_views, conservative=o.conservative, closed_px=closed_px
+        )
 
     def skeleton(self, volume: Volume) -> Volume:
         from hullpose.thinning import thin
@@ -189,13 +192,14 @@ class Reconstructor:
         stage = "silhouettes"
         try:
             t = time.perf_counter()
-            masks, ragged_radius = self._silhouettes(frame)
+            masks, closed_px = self.silhouettes_and_closing(frame)
             res.timings["silhouettes"] = time.perf_counter() - t
-            if ragged_radius:
-                res.notes.append(f"ragged silhouettes closed with a {ragged_radius}-pixel disk")
+            if any(closed_px):
+                n = sum(1 for r in closed_px if r)
+                res.notes.append(f"ragged silhouettes closed with a {max(closed_px)}-pixel disk ({n} of {len(masks)} cameras)")
             stage = "hull"
             t = time.perf_counter()
-            hull = self.hull(masks)
+            hull = self.hull(masks, closed_px)
             res.timings["hull"] = time.perf_counter() - t
             res.notes += hull.meta.get("box_notes", [])
             stage = "thinning"
@@ -228,7 +232,7 @@ def carve_frame(capture_path: str | Path, frame: int, grid_height: int = DEFAULT
     """The visual hull of one frame of a capture folder (convenience for scripts and benchmarks)."""
     cap = open_capture(capture_path)
     rec = Reconstructor(cap, PipelineOptions(grid_height=grid_height, **options))
-    return rec.hull(rec.silhouettes(frame))
+    return rec.hull(*rec.silhouettes_and_closing(frame))
 
 
 def parse_frames(spec: str | None, available: list[int]) -> list[int]:

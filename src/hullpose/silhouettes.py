@@ -139,10 +139,18 @@ def close_gaps(mask: np.ndarray, radius: int) -> np.ndarray:
     return out
 
 
-def _crop(mask: np.ndarray, pad: int) -> np.ndarray | None:
+Rect = tuple[int, int, int, int]  # x, y, width, height (pixels)
+
+
+def _rect(mask: np.ndarray) -> Rect:
+    """The silhouette's bounding rectangle (0.5 ms on a 1600x1200 mask: computed once per mask)."""
+    return cv2.boundingRect(np.ascontiguousarray(mask, bool).view(np.uint8))
+
+
+def _crop(mask: np.ndarray, pad: int, rect: Rect | None = None) -> np.ndarray | None:
     """The silhouette's bounding rectangle with ``pad`` pixels of background around it (uint8), or None."""
-    m = np.ascontiguousarray(mask, bool)
-    x, y, w, h = cv2.boundingRect(m.view(np.uint8))
+    m = np.asarray(mask, bool)
+    x, y, w, h = _rect(m) if rect is None else rect
     if w == 0 or h == 0:
         return None
     crop = np.zeros((h + 2 * pad, w + 2 * pad), np.uint8)
@@ -150,19 +158,14 @@ def _crop(mask: np.ndarray, pad: int) -> np.ndarray | None:
     return crop
 
 
-def _size(mask: np.ndarray) -> int:
-    _, _, w, h = cv2.boundingRect(np.ascontiguousarray(mask, bool).view(np.uint8))
-    return max(w, h)
-
-
-def boundary_roughness(mask: np.ndarray) -> float:
+def boundary_roughness(mask: np.ndarray, rect: Rect | None = None) -> float:
     """Share of a silhouette's boundary pixels that a 1-pixel opening and closing changes (0 for no silhouette).
 
     A rendered or well-segmented outline is smooth at the pixel scale, with a few small bites at fingers
     and creases: 0.002-0.06 per mask on the shared captures, 0.008-0.04 on the real dancer frame. Noisy
     segmentation bites into and bulges out of the whole outline: 0.11-0.17 on every mask of dance_noisy.
     """
-    crop = _crop(mask, 2)
+    crop = _crop(mask, 2, rect)
     if crop is None:
         return 0.0
     ring = cv2.subtract(crop, cv2.erode(crop, np.ones((3, 3), np.uint8)))
@@ -173,15 +176,15 @@ def boundary_roughness(mask: np.ndarray) -> float:
     return cv2.countNonZero(changed) / max(n_boundary, 1)
 
 
-def _notch_geometry(mask: np.ndarray, max_radius: int) -> tuple[np.ndarray, np.ndarray | None]:
+def _notch_geometry(mask: np.ndarray, max_radius: int, rect: Rect | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """Notch half-widths (see :func:`notch_radii`) and the distance of each pixel of the padded crop to
     the silhouette (None without a silhouette)."""
-    crop = _crop(mask, max_radius + 1)
+    crop = _crop(mask, max_radius + 1, rect)
     if crop is None:
         return np.zeros(0), None
     # a closing by a disk from two exact Euclidean distance transforms, not cv2.morphologyEx: a 33x33
     # elliptic kernel took 6.2 ms on a 660x360 crop, the transforms 3.1 ms (and one is needed anyway)
-    dist = cv2.distanceTransform(1 - crop, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dist = _outside_distance(crop)
     notches = (_closed(dist, max_radius) & ~crop.view(bool)).view(np.uint8)
     n, labels = cv2.connectedComponents(notches, connectivity=8)
     if n <= 1:
@@ -192,6 +195,11 @@ def _notch_geometry(mask: np.ndarray, max_radius: int) -> tuple[np.ndarray, np.n
     np.maximum.at(widest, lab, dist[inside])
     area = np.bincount(lab, minlength=n)
     return widest[1:][area[1:] >= 3], dist
+
+
+def _outside_distance(crop: np.ndarray | None) -> np.ndarray | None:
+    """Each pixel's Euclidean distance to the silhouette (0 on it)."""
+    return None if crop is None else cv2.distanceTransform(1 - crop, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
 
 
 def _closed(dist: np.ndarray, radius: float) -> np.ndarray:
@@ -220,6 +228,8 @@ class RaggedParams:
     notch_percentile: float = 98.0
     #: Largest closing radius (pixels) considered.
     max_radius: int = 16
+    #: The notches are measured on at most this many of the ragged masks.
+    sample_masks: int = 4
     #: Silhouettes whose bounding rectangle is smaller than this (longest side, pixels) are never judged:
     #: there a limb is a few pixels wide and the pixel grid alone makes a smooth outline rough (a rendered
     #: walker 75 px tall: 0.07-0.24; 150 px: 0.02-0.06; 300 px and more: at most 0.02).
@@ -230,8 +240,9 @@ def close_ragged(
     masks: list[np.ndarray],
     params: RaggedParams = RaggedParams(),
     per_mask: Callable[[Callable[[int], object], int], list] | None = None,
-) -> tuple[list[np.ndarray], int]:
-    """Close the ragged silhouettes of one frame; returns the masks and the closing radius (0: none ragged).
+) -> tuple[list[np.ndarray], list[int]]:
+    """Close the ragged silhouettes of one frame; returns the masks and the radius (pixels) each was
+    closed with (0: left as it was).
 
     The visual hull is the intersection of all cameras' silhouettes, so a notch in any one mask carves
     a slot into the hull, and the slots' ridges become loops and false branches of the skeleton (the
@@ -245,32 +256,40 @@ def close_ragged(
     masks = list(masks)
     if per_mask is None:
         per_mask = lambda fn, n: [fn(i) for i in range(n)]  # noqa: E731
+    untouched = [0] * len(masks)
     if params.roughness <= 0:
-        return masks, 0
-    def ragged_at(i: int) -> bool:
-        return _size(masks[i]) >= params.min_size and boundary_roughness(masks[i]) > params.roughness
+        return masks, untouched
+    def judge(i: int) -> tuple[Rect, bool]:
+        rect = _rect(masks[i])
+        return rect, max(rect[2:]) >= params.min_size and boundary_roughness(masks[i], rect) > params.roughness
 
-    ragged = [i for i, r in enumerate(per_mask(ragged_at, len(masks))) if r]
+    judged = per_mask(judge, len(masks))
+    rects = [rect for rect, _ in judged]
+    ragged = [i for i, (_, r) in enumerate(judged) if r]
     if not ragged:
-        return masks, 0
-    geometry = dict(zip(ragged, per_mask(lambda k: _notch_geometry(masks[ragged[k]], params.max_radius), len(ragged))))
-    radii = np.concatenate([geometry[i][0] for i in ragged])
+        return masks, untouched
+    # the notches of up to four of the ragged masks, spread over the ring: their pooled percentile is
+    # within a pixel or two of all eight's on dance_noisy, at half the cost (the labelling is the
+    # slow part: 24 ms for 8 masks over 2 threads)
+    sample = ragged[:: max(1, len(ragged) // params.sample_masks)][: params.sample_masks]
+    geometry = dict(zip(sample, per_mask(lambda k: _notch_geometry(masks[sample[k]], params.max_radius, rects[sample[k]]), len(sample))))
+    radii = np.concatenate([geometry[i][0] for i in sample])
     if len(radii) == 0:
-        return masks, 0
+        return masks, untouched
     radius = int(min(np.ceil(np.percentile(radii, params.notch_percentile)), params.max_radius))
 
     def close(i: int) -> np.ndarray:
-        dist = geometry[i][1]
+        pad = params.max_radius + 1
+        dist = geometry[i][1] if i in geometry else _outside_distance(_crop(masks[i], pad, rects[i]))
         if dist is None:
             return masks[i]
-        pad = params.max_radius + 1
-        x, y, w, h = cv2.boundingRect(np.ascontiguousarray(masks[i], bool).view(np.uint8))
+        x, y, w, h = rects[i]
         out = np.array(masks[i], bool)
         out[y : y + h, x : x + w] |= _closed(dist, radius)[pad:-pad, pad:-pad]
         return out
 
     closed = dict(zip(ragged, per_mask(lambda k: close(ragged[k]), len(ragged))))
-    return [closed.get(i, m) for i, m in enumerate(masks)], radius
+    return [closed.get(i, m) for i, m in enumerate(masks)], [radius if i in closed else 0 for i in range(len(masks))]
 
 
 def subtract_background(
