@@ -66,6 +66,9 @@ HEAD_RADIUS = 0.06  # about half the head's breadth (0.11 H) or length
 #: head-and-neck (0.2 stature0 ~ 0.27 H, from the crown to the shoulders' junction).
 HEAD_FIT_RADIUS = 0.05
 HEAD_BRANCH = 0.2
+#: Rule 5: the crown-to-crotch depth (crotch height 0.48 H), in stature0 units; any value from 0.4 to
+#: 0.55 gives the same keypoints on every shared capture.
+CROTCH_DEPTH = 0.52
 
 
 @dataclass(frozen=True)
@@ -240,7 +243,7 @@ def register(
     surf = surface_voxels(hull.occupancy)
     surf_tree = cKDTree(surf, balanced_tree=False, compact_nodes=False)  # 2x faster to build; as fast to query
     radius = surf_tree.query(sg.points, k=1)[0]
-    counts = simplify(sg, prune_length=params.prune_voxels * scale, merge_length=params.merge_voxels * scale, radius=radius, keep_length=(float(__import__("os").environ["KEEP"]) * scale if __import__("os").environ.get("KEEP") else None))
+    counts = simplify(sg, prune_length=params.prune_voxels * scale, merge_length=params.merge_voxels * scale, radius=radius)
     notes = [f"graph: {counts['pruned']} short branches pruned, {counts['merged']} junctions merged, {counts['loops']} loops broken"]
     g = sg.graph
     ends = [n for n in g.nodes if g.degree(n) == 1]
@@ -283,7 +286,9 @@ def register(
     # The method takes the two end points farthest from the head. With a leg raised or an arm held out a
     # hand can be farther than a foot, so among the farthest extremities we take the pair whose paths from
     # the head part latest (at the pelvis, not the chest), each going on for at least a leg's length's
-    # share after parting (so two fingers of one hand are not a pair).
+    # share after parting (so two fingers of one hand are not a pair). Parting later than the crotch earns
+    # nothing more: in a deep squat a knee's tip is an end point, and the foot below it parts from it at
+    # the knee, later than the two feet part at the pelvis.
     others = [n for n in ends if n != head]
     if len(others) < 2:
         return Registration(kp, "only one end point besides the head: the legs cannot be told apart", notes, sg)
@@ -301,7 +306,9 @@ def register(
             split = [x for x, y in zip(pa, pb) if x == y][-1]
             d_split = tree.dist(head, split)
             legs_long = min(tree.dist(split, a), tree.dist(split, b)) > 0.25 * stature0
-            score = d_split + 0.25 * (tree.dist(head, a) + tree.dist(head, b)) + (0 if legs_long else -10 * stature0)
+            # the paths' lengths from the head, with the part down to the parting counted at most to the crotch
+            depth = min(d_split, CROTCH_DEPTH * stature0)
+            score = 1.5 * depth + 0.25 * (tree.dist(split, a) + tree.dist(split, b)) + (0 if legs_long else -10 * stature0)
             score -= 0.5 * (lift[a] + lift[b])  # feet stand on the floor; hands rarely reach it
             if score > best_score:
                 best, best_score = (a, b, split), score

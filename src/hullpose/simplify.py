@@ -163,29 +163,7 @@ def _thickness(sg: SkeletonGraph, path: list[int], radius: np.ndarray) -> float:
     return float(radius[inner].mean())
 
 
-def _cut_edge(sg: SkeletonGraph, u, v, k, radius: np.ndarray | None, keep_length: float | None) -> None:
-    """Remove edge (u, v, k) from its loop. A long edge (``keep_length`` or more) stays as a branch from
-    its end nearer the body's core (geodesically, from the thickest junction), cut off where it reaches its
-    far end: a hand resting on a knee keeps its arm, now ending at the knee."""
-    g = sg.graph
-    d = g.edges[u, v, k]
-    if keep_length is None or radius is None or d["length"] < keep_length or len(d["path"]) < 3:
-        g.remove_edge(u, v, k)
-        return
-    path = oriented_path(g, u, v, k)
-    g.remove_edge(u, v, k)
-    junctions = [n for n in g.nodes if g.degree(n) >= 3] or list(g.nodes)
-    core = max(junctions, key=lambda n: node_radius(sg, n, radius))
-    dist = nx.single_source_dijkstra_path_length(g, core, weight="length")
-    du, dv = dist.get(u, np.inf), dist.get(v, np.inf)
-    if dv < du:
-        u, v, path = v, u, path[::-1]
-    new = max(g.nodes) + 1
-    g.add_node(new, kind="end", voxels=[path[-2]], pos=sg.points[path[-2]].astype(float))
-    _add_path_edge(sg, u, new, path[:-1])
-
-
-def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None, keep_length: float | None = None) -> int:
+def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None) -> int:
     """Rule 3: turn every loop into tree branches. Returns the number of loops broken.
 
     ``radius`` (per skeleton voxel, the distance to the hull's surface) picks the branch a loop loses:
@@ -222,7 +200,7 @@ def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None, keep_length
                 # the thinner of two parallel paths goes; without radii, the longer (a detour)
                 this_goes = cost <= other["cost"] if radius is not None else cost >= other["cost"]
                 drop = (u, v, k) if this_goes else (u, v, other["key"])
-                _cut_edge(sg, *drop, radius, keep_length)
+                g.remove_edge(*drop)
                 broken += 1
                 dissolve(sg, u)
                 dissolve(sg, v)
@@ -234,7 +212,7 @@ def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None, keep_length
             except nx.NetworkXNoCycle:
                 return broken
             u, v = min(cycle, key=lambda e: simple.edges[e[0], e[1]]["cost"])[:2]
-            _cut_edge(sg, u, v, simple.edges[u, v]["key"], radius, keep_length)
+            g.remove_edge(u, v, simple.edges[u, v]["key"])
             broken += 1
             dissolve(sg, u)
             dissolve(sg, v)
@@ -263,7 +241,6 @@ def simplify(
     prune_length: float,
     merge_length: float,
     radius: np.ndarray | None = None,
-    keep_length: float | None = None,
     max_rounds: int = 20,
 ) -> dict[str, int]:
     """Apply rules 1-3 until the graph stops changing; returns how often each rule fired."""
@@ -273,7 +250,7 @@ def simplify(
     for _ in range(max_rounds):
         a = prune_short_branches(sg, prune_length, radius)
         b = merge_close_junctions(sg, merge_length)
-        c = break_loops(sg, radius, keep_length)
+        c = break_loops(sg, radius)
         counts["pruned"] += a
         counts["merged"] += b
         counts["loops"] += c
