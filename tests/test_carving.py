@@ -371,3 +371,25 @@ def test_carve_does_not_modify_the_masks(orbit_cameras, sphere_masks):
     carve(CameraGroup(cams), masks, CENTRE - 0.3, 0.02, (31, 31, 31), conservative=True)
     for m, c in zip(masks, copies):
         np.testing.assert_array_equal(m, c)
+
+
+def test_visual_hull_does_not_reclose_masks_closed_wider(body_scene):
+    """``closed_px``: a mask closed with a disk at least as wide as the hull's own closing is carved as it is
+    (closing it again changes next to nothing: digital disks are not exactly nested); narrower ones are
+    still closed."""
+    from hullpose.silhouettes import close_gaps
+
+    group, _, masks, _ = body_scene
+    cracked = [m.copy() for m in masks]
+    for m in cracked:  # a one-pixel vertical crack through each silhouette
+        ys, xs = np.nonzero(m)
+        m[:, int(np.median(xs))] = False
+    pre = [close_gaps(m, 6) for m in cracked]
+    reference = visual_hull(group, pre, grid_height=64)
+    skipped = visual_hull(group, pre, grid_height=64, closed_px=[6] * len(pre))
+    assert np.count_nonzero(skipped.occupancy != reference.occupancy) < 0.01 * reference.occupancy.sum()
+    # told the cracked masks were closed (wrongly), the hull is cut; told they were not, it is whole
+    cut = visual_hull(group, cracked, grid_height=64, closed_px=[99] * len(cracked))
+    whole = visual_hull(group, cracked, grid_height=64, closed_px=[0] * len(cracked))
+    np.testing.assert_array_equal(whole.occupancy, visual_hull(group, cracked, grid_height=64).occupancy)
+    assert cut.occupancy.sum() < whole.occupancy.sum()

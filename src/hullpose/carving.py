@@ -683,7 +683,7 @@ def visual_hull(
     that camera at the person's distance: cracks narrower than a voxel cannot be represented on the grid,
     and carved in they would cut spurious tunnels through the hull. A mask that ``closed_px`` says was
     closed with a disk at least that wide already is not closed again (a closing by a disk contains the
-    closing by any smaller disk).
+    closing by any smaller disk; for digital disks up to a few boundary pixels).
 
     Raises
     ------
