@@ -51,6 +51,9 @@ ANKLE_HEIGHT = 0.039
 #: Shoulder-joint centres to hip-joint centres: acromion height 0.818 H, the gleno-humeral centre about
 #: 0.03 H below it, hip joints at the greater trochanters' height 0.53 H.
 TRUNK = 0.26
+#: Each hip-joint centre lies 36 % of the inter-ASIS width (0.143 H) from the pelvis's midline (Bell,
+#: Pedersen & Brand 1990).
+HIP_HALF_SEPARATION = 0.05
 #: Facing: the weight of the knees' cue (relative to its weight alone) when the feet give a clear one.
 #: Chosen among 1, 0.5, 0.25 and 0 on all shared captures: 0.25 is best on both kick and dance_noisy
 #: and changes no other capture by more than 1 mm.
@@ -504,16 +507,26 @@ def register(
             pos[INDEX[f"{side}_shoulder"]] = p_sh
             conf[INDEX[f"{side}_shoulder"]] = 0.7 * limb_conf
     # hips: the thigh-axis extrapolations are noisy (a thigh branch bends into the torso's medial axis,
-    # and the stature scales their length), the trunk is rigid: move both hips by half the difference
-    # between their midpoint and the point a trunk's length below the shoulders' midpoint
+    # and the stature scales their length), the trunk is rigid: move the hips' midpoint by half the
+    # difference between it and the point a trunk's length below the shoulders' midpoint
     il, ir, isl, isr = (INDEX[k] for k in ("left_hip", "right_hip", "left_shoulder", "right_shoulder"))
     if min(conf[il], conf[ir], conf[isl], conf[isr]) > 0:
         hips_mid, shoulders_mid = (pos[il] + pos[ir]) / 2, (pos[isl] + pos[isr]) / 2
         axis = shoulders_mid - hips_mid
         if np.linalg.norm(axis) > 1e-9:
             shift = 0.5 * (shoulders_mid - TRUNK * H * axis / np.linalg.norm(axis) - hips_mid)
-            pos[il] += shift
-            pos[ir] += shift
+            mid = (pos[il] + pos[ir]) / 2 + shift
+            # and the pelvis is rigid too: the hips lie a fixed distance apart across the trunk, to the
+            # person's left and right. Where a thigh lies folded onto its shank (a deep squat) its branch
+            # says little about the hip, and the two extrapolations can even cross the midline.
+            trunk_dir = axis / np.linalg.norm(axis)
+            lateral = -right - (-right @ trunk_dir) * trunk_dir
+            if np.linalg.norm(lateral) > 1e-9:
+                lateral *= HIP_HALF_SEPARATION * H / np.linalg.norm(lateral)
+                pos[il], pos[ir] = mid + lateral, mid - lateral
+            else:
+                pos[il] += shift
+                pos[ir] += shift
     # chest and pelvis: midpoints of the shoulders and hips (the model's definition)
     for mid, (a, b), fallback in (("chest", ("left_shoulder", "right_shoulder"), chest_ref), ("pelvis", ("left_hip", "right_hip"), pelvis_ref)):
         ia, ib = INDEX[a], INDEX[b]
