@@ -51,6 +51,22 @@ def test_left_and_right_are_the_persons_own(raise_arms):
         assert g[INDEX["left_hip"], 0] < g[INDEX["right_hip"], 0]
 
 
+def test_hips_are_a_rigid_pelvis_across_the_trunk(raise_arms):
+    """The hip-joint centres are 2 x HIP_HALF_SEPARATION of the estimated stature apart, perpendicular to
+    the trunk (shoulders' midpoint to hips' midpoint)."""
+    from hullpose.registration import HIP_HALF_SEPARATION
+
+    results, _ = raise_arms
+    for r in results:
+        k = r.keypoints[:, :3]
+        lh, rh = k[INDEX["left_hip"]], k[INDEX["right_hip"]]
+        trunk = (k[INDEX["left_shoulder"]] + k[INDEX["right_shoulder"]]) / 2 - (lh + rh) / 2
+        sep = np.linalg.norm(lh - rh)
+        assert 2 * HIP_HALF_SEPARATION * 1.4 < sep < 2 * HIP_HALF_SEPARATION * 2.1  # a 1.4-2.1 m person
+        assert abs((lh - rh) @ trunk) / (sep * np.linalg.norm(trunk)) < 1e-6
+        np.testing.assert_allclose(k[INDEX["pelvis"]], (lh + rh) / 2, atol=1e-9)
+
+
 def test_sphere_fit_recovers_a_sphere():
     rng = np.random.default_rng(1)
     d = rng.normal(size=(500, 3))
