@@ -67,6 +67,23 @@ def test_hips_are_a_rigid_pelvis_across_the_trunk(raise_arms):
         np.testing.assert_allclose(k[INDEX["pelvis"]], (lh + rh) / 2, atol=1e-9)
 
 
+def test_folded_knee_is_placed_by_the_bone_lengths():
+    from hullpose.registration import _folded_knee
+
+    hip = np.array([0.0, 0.0, 0.5])
+    # knee included angle 60 deg (deep squat): hip-ankle span = 2 T sin(30 deg) = T
+    true_knee = hip + 0.4 * np.array([1.0, 0.0, 0.0])
+    ankle = true_knee + 0.4 * np.array([-0.5, 0.0, -np.sqrt(3) / 2])
+    inside = (hip + ankle) / 2 + np.array([0.1, 0.0, 0.05])  # a branch's knee inside the fold
+    knee = _folded_knee(hip, inside, ankle, 0.4, 0.4)
+    np.testing.assert_allclose(np.linalg.norm(knee - hip), 0.4)
+    np.testing.assert_allclose(np.linalg.norm(knee - ankle), 0.4)
+    np.testing.assert_allclose(knee, true_knee, atol=0.02)  # on the branch knee's side of the fold
+    # bent less than a right angle (included angle 120 deg): the branch's bend is trusted
+    ankle_120 = true_knee + 0.4 * np.array([0.5, 0.0, -np.sqrt(3) / 2])
+    assert _folded_knee(hip, true_knee, ankle_120, 0.4, 0.4) is None
+
+
 def test_sphere_fit_recovers_a_sphere():
     rng = np.random.default_rng(1)
     d = rng.normal(size=(500, 3))

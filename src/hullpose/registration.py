@@ -527,6 +527,13 @@ def register(
             else:
                 pos[il] += shift
                 pos[ir] += shift
+    # knees of legs folded beyond a right angle: from the bone lengths (see _folded_knee)
+    for side in ("left", "right"):
+        ih, ik, ia = (INDEX[f"{side}_{j}"] for j in ("hip", "knee", "ankle"))
+        if min(conf[ih], conf[ik], conf[ia]) > 0:
+            knee = _folded_knee(pos[ih], pos[ik], pos[ia], THIGH * H, SHANK * H)
+            if knee is not None:
+                pos[ik], conf[ik] = knee, min(conf[ik], 0.6)
     # chest and pelvis: midpoints of the shoulders and hips (the model's definition)
     for mid, (a, b), fallback in (("chest", ("left_shoulder", "right_shoulder"), chest_ref), ("pelvis", ("left_hip", "right_hip"), pelvis_ref)):
         ia, ib = INDEX[a], INDEX[b]
@@ -586,6 +593,30 @@ def _shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.
         depth = float(np.median(y[near])) if near.any() else 0.0
         out.append(centre + sign * lateral * rp + depth * fp)
     return out
+
+
+def _folded_knee(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, thigh: float, shank: float) -> np.ndarray | None:
+    """The knee of a leg folded beyond a right angle, or None for a straighter leg.
+
+    A folded thigh lies on its calf and the two merge into one blob of the hull, whose skeleton cuts the
+    corner: the bend is not on the branch and the knee found there sits inside the fold. Such a knee
+    is put a thigh's length from the hip and a shank's from the ankle, on the side where the branch's
+    knee is (the circle of such points is then wide, so the side is well defined). Folded beyond a right
+    angle means the hip and ankle are closer than sin(45 deg) of the leg's length.
+    """
+    d = ankle - hip
+    span = float(np.linalg.norm(d))
+    if span < 1e-9 or span >= np.sin(np.radians(45)) * (thigh + shank):
+        return None
+    u = d / span
+    along = (thigh**2 - shank**2 + span**2) / (2 * span)  # the circle's centre, from the hip along u
+    radius = np.sqrt(max(thigh**2 - along**2, 0.0))
+    centre = hip + along * u
+    off = knee - centre
+    off -= (off @ u) * u
+    if np.linalg.norm(off) < 1e-9:
+        return None
+    return centre + radius * off / np.linalg.norm(off)
 
 
 def _near_root(limb: dict, reach: float | None) -> np.ndarray:
