@@ -84,6 +84,22 @@ def test_folded_knee_is_placed_by_the_bone_lengths():
     assert _folded_knee(hip, true_knee, ankle_120, 0.4, 0.4) is None
 
 
+def test_hips_midpoint_is_centred_front_to_back_in_the_hull():
+    from hullpose.registration import _centre_front_to_back
+
+    H = 100.0
+    g = np.stack(np.meshgrid(np.arange(-10, 11), np.arange(-6, 7), np.arange(-20, 21), indexing="ij"), -1).reshape(-1, 3)
+    pelvis = g.astype(float)  # a box: 20 wide (x), 12 deep (y), 40 tall (z), centred on 0
+    hand = np.array([[0.0, 30.0, 0.0]]) + np.zeros((50, 3))  # something held far in front: not the pelvis
+    sub = np.concatenate([pelvis, hand])
+    up, lateral = np.array([0.0, 0, 1]), np.array([5.0, 0, 0])
+    mid = np.array([1.0, 4.0, 0.5])
+    out = _centre_front_to_back(sub, mid, up, lateral, H)
+    np.testing.assert_allclose(out, [1.0, 0.0, 0.5], atol=1e-9)  # only the front-to-back coordinate moves
+    # nothing of the hull around it: unchanged
+    np.testing.assert_array_equal(_centre_front_to_back(sub + 500.0, mid, up, lateral, H), mid)
+
+
 def test_sphere_fit_recovers_a_sphere():
     rng = np.random.default_rng(1)
     d = rng.normal(size=(500, 3))

@@ -523,6 +523,7 @@ def register(
             lateral = -right - (-right @ trunk_dir) * trunk_dir
             if np.linalg.norm(lateral) > 1e-9:
                 lateral *= HIP_HALF_SEPARATION * H / np.linalg.norm(lateral)
+                mid = _centre_front_to_back(sub, mid, trunk_dir, lateral, H)
                 pos[il], pos[ir] = mid + lateral, mid - lateral
             else:
                 pos[il] += shift
@@ -593,6 +594,33 @@ def _shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.
         depth = float(np.median(y[near])) if near.any() else 0.0
         out.append(centre + sign * lateral * rp + depth * fp)
     return out
+
+
+#: The pelvis's cross-section for :func:`_centre_front_to_back`: a slab this thick (fraction of stature,
+#: either side of the hips' midpoint), between the two hip joints, and at most this far in front of or
+#: behind the midpoint (the hip's depth is about 0.2 H: the hull there, not a hand held before it).
+PELVIS_SLAB = 0.015
+PELVIS_HALF_DEPTH = 0.12
+
+
+def _centre_front_to_back(sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray, lateral: np.ndarray, H: float) -> np.ndarray:
+    """The hips' midpoint moved, front to back, to the centre of the hull's cross-section there.
+
+    The thigh branches it comes from lean into the thighs (a walker's swing leg, a kicker's raised one):
+    on the clean shared captures the midpoint lay 40-55 mm in front of the true one, while the hull's
+    own cross-section centre at that height lies 5-30 mm in front of it. Left-right and up-down stay.
+    """
+    half_width = float(np.linalg.norm(lateral))
+    forward = np.cross(trunk_dir, lateral)
+    if half_width < 1e-9 or np.linalg.norm(forward) < 1e-9:
+        return mid
+    forward /= np.linalg.norm(forward)
+    rel = sub - mid
+    depth = rel @ forward
+    near = (np.abs(rel @ trunk_dir) < PELVIS_SLAB * H) & (np.abs(rel @ lateral) < half_width**2) & (np.abs(depth) < PELVIS_HALF_DEPTH * H)
+    if near.sum() < 10:
+        return mid
+    return mid + float(depth[near].mean()) * forward
 
 
 def _folded_knee(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, thigh: float, shank: float) -> np.ndarray | None:
