@@ -8,7 +8,7 @@ import pytest
 
 from hullpose import thin
 from hullpose.graph import build_graph, skeleton_components
-from hullpose.simplify import break_loops, keep_largest_component, merge_close_junctions, normalise_orientation, prune_short_branches, simplify
+from hullpose.simplify import LoopCuts, break_loops, keep_largest_component, merge_close_junctions, normalise_orientation, prune_short_branches, simplify
 
 
 def _draw(shape, *segments):
@@ -130,6 +130,53 @@ def test_break_loops_without_radius_cuts_the_shortest_branch():
     assert break_loops(sg) == 1
     assert nx.is_tree(nx.Graph(sg.graph))
     assert _trunk_length(sg) > 70.0  # the trunk's short segment went: the path takes the detour
+
+
+def _hand_on_knee():
+    """A trunk (head end at the top), a thigh out to a knee, a shank down from it, and an arm from the
+    shoulder that comes down onto the knee: the loop shoulder-arm-knee-thigh-pelvis-trunk, whose thinnest
+    branch is the arm."""
+    trunk = [((30, 5, 2), (30, 60, 2))]
+    thigh, shank = [((30, 15, 2), (55, 15, 2))], [((55, 15, 2), (55, 2, 2))]
+    arm = [((30, 50, 2), (55, 50, 2)), ((55, 50, 2), (55, 15, 2))]
+    sg = build_graph(_draw((70, 70, 5), *trunk, *thigh, *shank, *arm))
+    normalise_orientation(sg)
+    on_arm = (sg.points[:, 1] > 17) & (sg.points[:, 0] > 32)
+    radius = np.where(on_arm, 1.0, 5.0)
+    return sg, radius
+
+
+def _end_near(sg, xy, tol=3.0):
+    return [n for n in sg.ends() if np.abs(sg.points[sg.graph.nodes[n]["voxels"][0]][:2] - xy).max() <= tol]
+
+
+def test_a_long_loop_branch_is_counted_and_dropped_without_an_anchor():
+    sg, radius = _hand_on_knee()
+    cuts = LoopCuts(long_length=20.0)
+    assert break_loops(sg, radius, cuts) == 1
+    assert cuts.long_cuts == 1
+    assert nx.is_tree(nx.Graph(sg.graph))
+    assert not _end_near(sg, (55, 16)) and not _end_near(sg, (31, 50))  # the arm is gone
+
+
+def test_a_long_loop_branch_stays_from_its_end_nearer_the_anchor():
+    sg, radius = _hand_on_knee()
+    head = np.array([30.0, 60.0, 2.0])
+    assert break_loops(sg, radius, LoopCuts(long_length=20.0, anchor=head)) == 1
+    assert nx.is_tree(nx.Graph(sg.graph))
+    (hand,) = _end_near(sg, (55, 16))  # the arm now ends at the knee it rests on ...
+    top = [n for n in sg.ends() if sg.points[sg.graph.nodes[n]["voxels"][0]][1] >= 58]
+    path = nx.shortest_path(sg.graph, hand, top[0], weight="length")
+    assert all(sg.points[sg.graph.nodes[n]["voxels"][0]][1] > 40 for n in path[1:])  # ... and hangs off the shoulder
+    # anchored at the feet, the knee is nearer: the branch hangs off the knee and ends at the shoulder
+    sg, radius = _hand_on_knee()
+    assert break_loops(sg, radius, LoopCuts(long_length=20.0, anchor=np.array([55.0, 2.0, 2.0]))) == 1
+    assert _end_near(sg, (32, 50)) and not _end_near(sg, (55, 16))
+    # short branches go whole even with an anchor
+    sg, radius = _hand_on_knee()
+    cuts = LoopCuts(long_length=500.0, anchor=head)
+    break_loops(sg, radius, cuts)
+    assert cuts.long_cuts == 0 and not _end_near(sg, (55, 16))
 
 
 def test_self_loop_becomes_a_new_end_point():

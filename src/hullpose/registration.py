@@ -37,7 +37,7 @@ from scipy.spatial import cKDTree
 
 from hullpose.graph import SkeletonGraph, build_graph, voxel_indices
 from hullpose.keypoints import INDEX, KEYPOINT_NAMES, MIRROR
-from hullpose.simplify import oriented_path, simplify
+from hullpose.simplify import LoopCuts, oriented_path, simplify
 from hullpose.volume import Volume
 
 #: Segment lengths as fractions of stature (Drillis & Contini; Winter, table 4.1).
@@ -86,6 +86,9 @@ class RegistrationParams:
     smooth_voxels: float = 2.0
     #: A limb is bent when its direction turns by more than this at the joint (degrees).
     bend_degrees: float = 20.0
+    #: Rule 3: a branch this long that a loop loses is kept as a branch from its end nearer the head
+    #: (a limb resting on the body; 38 voxels: a forearm, 0.15 H, at 256 voxels to the stature).
+    loop_limb_voxels: float = 38.0
     #: The grid height these voxel counts refer to.
     reference_grid: int = 256
 
@@ -235,18 +238,50 @@ def register(
 
     Returns a :class:`Registration` whose keypoints have confidence 0 (and NaN coordinates) where no
     sound estimate exists; ``reason`` says why.
+
+    When rule 3 had to take a long branch out of a loop (a limb resting on the body), the graph is
+    cleaned again with that branch kept from its end nearer the head found the first time.
     """
-    kp = np.full((len(KEYPOINT_NAMES), 4), np.nan)
-    kp[:, 3] = 0.0
     scale = hull.shape[int(np.argmax(hull.shape))] / params.reference_grid
     up = np.asarray(up, float) / np.linalg.norm(up)
     sg = build_graph(skeleton.occupancy)
     if len(sg.points) == 0:
+        kp = np.full((len(KEYPOINT_NAMES), 4), np.nan)
+        kp[:, 3] = 0.0
         return Registration(kp, "the skeleton is empty")
     surf = surface_voxels(hull.occupancy)
     surf_tree = cKDTree(surf, balanced_tree=False, compact_nodes=False)  # 2x faster to build; as fast to query
     radius = surf_tree.query(sg.points, k=1)[0]
-    counts = simplify(sg, prune_length=params.prune_voxels * scale, merge_length=params.merge_voxels * scale, radius=radius)
+
+    def fresh() -> SkeletonGraph:  # rules 1-3 change the graph; nx's copy has its own attribute dicts
+        return SkeletonGraph(sg.points, sg.neighbours, sg.graph.copy())
+
+    cuts = LoopCuts(params.loop_limb_voxels * scale)
+    reg = _register(fresh(), hull, up, params, scale, surf, surf_tree, radius, cuts)
+    if cuts.long_cuts and reg.ends.get("head") is not None:
+        anchor = reg.graph.graph.nodes[reg.ends["head"]]["pos"]
+        reg = _register(sg, hull, up, params, scale, surf, surf_tree, radius, LoopCuts(cuts.long_length, anchor))
+        reg.notes.append(f"{cuts.long_cuts} long loop branch(es) kept from their end nearer the head")
+    return reg
+
+
+def _register(
+    sg: SkeletonGraph,
+    hull: Volume,
+    up: np.ndarray,
+    params: RegistrationParams,
+    scale: float,
+    surf: np.ndarray,
+    surf_tree: cKDTree,
+    radius: np.ndarray,
+    cuts: LoopCuts,
+) -> Registration:
+    """One registration pass (see :func:`register`) on a freshly built skeleton graph, which it cleans
+    in place; ``surf``: the hull's surface voxels, in ``surf_tree``; ``radius``: the hull's radius at
+    each skeleton voxel."""
+    kp = np.full((len(KEYPOINT_NAMES), 4), np.nan)
+    kp[:, 3] = 0.0
+    counts = simplify(sg, prune_length=params.prune_voxels * scale, merge_length=params.merge_voxels * scale, radius=radius, cuts=cuts)
     notes = [f"graph: {counts['pruned']} short branches pruned, {counts['merged']} junctions merged, {counts['loops']} loops broken"]
     g = sg.graph
     ends = [n for n in g.nodes if g.degree(n) == 1]

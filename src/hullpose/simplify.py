@@ -8,7 +8,9 @@
    voxel); a loop through two or more nodes loses its thinnest branch, the one running nearest the hull's
    surface (given the hull's local radius; else its shortest). The loops of a visual hull are mostly
    ridges and sheets on its surface, or the link where two limbs touch, both thinner than the limbs
-   and the torso around them: the medial axis of the torso, short as it may be, must stay.
+   and the torso around them: the medial axis of the torso, short as it may be, must stay. A long
+   branch that goes can stay as a branch from one end instead (a limb resting on the body, see
+   :class:`LoopCuts`).
 
 The rules are applied in turn until nothing changes. All lengths are in voxels.
 """
@@ -16,6 +18,7 @@ The rules are applied in turn until nothing changes. All lengths are in voxels.
 from __future__ import annotations
 
 import heapq
+from dataclasses import dataclass
 
 import networkx as nx
 import numpy as np
@@ -163,11 +166,50 @@ def _thickness(sg: SkeletonGraph, path: list[int], radius: np.ndarray) -> float:
     return float(radius[inner].mean())
 
 
-def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None) -> int:
+@dataclass
+class LoopCuts:
+    """How :func:`break_loops` treats a long branch it takes out of a loop.
+
+    A limb resting on the body makes a loop through the link where they touch (a hand on a knee or a
+    hip); the loop's thinnest branch is then the limb itself. Taken out whole, the limb is lost; so a
+    branch of ``long_length`` voxels or more stays as a branch from its end nearer (along the graph)
+    the node nearest ``anchor`` (the head, once known: a shoulder is nearer the head than the knee the
+    hand rests on), cut off where it reaches its other end. Without an anchor, long branches are taken
+    out whole and counted in ``long_cuts``, so that the caller knows whether a second pass is worth it.
+    """
+
+    long_length: float
+    anchor: np.ndarray | None = None
+    long_cuts: int = 0
+
+
+def _cut_edge(sg: SkeletonGraph, u, v, k, cuts: LoopCuts | None) -> None:
+    """Take edge (u, v, k) out of its loop (see :class:`LoopCuts`)."""
+    g = sg.graph
+    d = g.edges[u, v, k]
+    long = cuts is not None and d["length"] >= cuts.long_length and len(d["path"]) >= 3
+    if not long or cuts.anchor is None:
+        if long:
+            cuts.long_cuts += 1
+        g.remove_edge(u, v, k)
+        return
+    path = oriented_path(g, u, v, k)
+    g.remove_edge(u, v, k)
+    nodes = list(g.nodes)
+    root = nodes[int(np.argmin([np.linalg.norm(g.nodes[n]["pos"] - cuts.anchor) for n in nodes]))]
+    dist = nx.single_source_dijkstra_path_length(g, root, weight="length")
+    if dist.get(v, np.inf) < dist.get(u, np.inf):
+        u, v, path = v, u, path[::-1]
+    new = max(g.nodes) + 1
+    g.add_node(new, kind="end", voxels=[path[-2]], pos=sg.points[path[-2]].astype(float))
+    _add_path_edge(sg, u, new, path[:-1])
+
+
+def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None, cuts: LoopCuts | None = None) -> int:
     """Rule 3: turn every loop into tree branches. Returns the number of loops broken.
 
     ``radius`` (per skeleton voxel, the distance to the hull's surface) picks the branch a loop loses:
-    the thinnest; without it, the shortest.
+    the thinnest; without it, the shortest. ``cuts`` keeps long ones as branches (see :class:`LoopCuts`).
     """
     g = sg.graph
     broken = 0
@@ -200,7 +242,7 @@ def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None) -> int:
                 # the thinner of two parallel paths goes; without radii, the longer (a detour)
                 this_goes = cost <= other["cost"] if radius is not None else cost >= other["cost"]
                 drop = (u, v, k) if this_goes else (u, v, other["key"])
-                g.remove_edge(*drop)
+                _cut_edge(sg, *drop, cuts)
                 broken += 1
                 dissolve(sg, u)
                 dissolve(sg, v)
@@ -212,7 +254,7 @@ def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None) -> int:
             except nx.NetworkXNoCycle:
                 return broken
             u, v = min(cycle, key=lambda e: simple.edges[e[0], e[1]]["cost"])[:2]
-            g.remove_edge(u, v, simple.edges[u, v]["key"])
+            _cut_edge(sg, u, v, simple.edges[u, v]["key"], cuts)
             broken += 1
             dissolve(sg, u)
             dissolve(sg, v)
@@ -241,6 +283,7 @@ def simplify(
     prune_length: float,
     merge_length: float,
     radius: np.ndarray | None = None,
+    cuts: LoopCuts | None = None,
     max_rounds: int = 20,
 ) -> dict[str, int]:
     """Apply rules 1-3 until the graph stops changing; returns how often each rule fired."""
@@ -250,7 +293,7 @@ def simplify(
     for _ in range(max_rounds):
         a = prune_short_branches(sg, prune_length, radius)
         b = merge_close_junctions(sg, merge_length)
-        c = break_loops(sg, radius)
+        c = break_loops(sg, radius, cuts)
         counts["pruned"] += a
         counts["merged"] += b
         counts["loops"] += c
