@@ -319,6 +319,8 @@ def _register(
         branch = min(d["length"] for d in g[n][nb].values()) / stature0
         head_scores[n] = res / max(r, 1e-6) + size_err + 4.0 * centrality - 4.0 * min(branch, HEAD_BRANCH)
     head = min(head_scores, key=head_scores.get)
+    if cuts.anchor is None and cuts.long_cuts:
+        return Registration(kp, "first pass", notes, sg, {"head": head})  # its head anchors the second pass
 
     # --- rule 5: feet, then hands -----------------------------------------------------------------------
     # The method takes the two end points farthest from the head. With a leg raised or an arm held out a
