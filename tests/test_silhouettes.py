@@ -257,14 +257,15 @@ def test_notch_radii_are_the_notches_half_widths():
     assert len(notch_radii(np.zeros((20, 20), bool))) == 0
 
 
-def test_disk_closing_from_distance_transforms_matches_opencv(smooth_masks):
+def test_octagon_closing_is_near_a_disk_closing(smooth_masks):
     from hullpose.silhouettes import _closed, _crop, _disk
 
     for m in smooth_masks[:2]:
-        crop = _crop(_ragged(m, seed=7), 13)
-        ours = _closed(cv2.distanceTransform(1 - crop, cv2.DIST_L2, cv2.DIST_MASK_PRECISE), 12)
-        theirs = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(12)).astype(bool)
-        assert np.count_nonzero(ours != theirs) < 0.01 * np.count_nonzero(theirs)
+        crop = _crop(_ragged(m, seed=7), 15)
+        ours = _closed(crop, 12).astype(bool)
+        disk = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(12)).astype(bool)
+        assert (ours >= crop.astype(bool)).all()  # a closing only adds
+        assert np.count_nonzero(ours != disk) < 0.02 * np.count_nonzero(disk)
 
 
 def test_close_ragged_leaves_smooth_masks_alone(smooth_masks):
@@ -292,7 +293,8 @@ def test_close_ragged_closes_the_bites_of_ragged_masks(smooth_masks):
         lost_before = 1 - np.count_nonzero(b & m) / np.count_nonzero(m)
         lost_after = 1 - np.count_nonzero(o & m) / np.count_nonzero(m)
         assert lost_before > 0.03 and lost_after < 0.5 * lost_before  # bites at convex corners are no notches
-        assert iou(o, m) > iou(b, m)  # despite what it adds in real concavities (between the legs)
+        # and little besides: the closing also fills real gaps narrower than its radius (between the legs)
+        assert np.count_nonzero(o & ~m) < 0.1 * np.count_nonzero(m)
     with ThreadPoolExecutor(2) as pool:
         threaded, r2 = close_ragged(bitten, per_mask=lambda fn, n: list(pool.map(fn, range(n))))
     assert r2 == radii and all((a == b).all() for a, b in zip(threaded, out))

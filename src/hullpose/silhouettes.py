@@ -176,45 +176,43 @@ def boundary_roughness(mask: np.ndarray, rect: Rect | None = None) -> float:
     return cv2.countNonZero(changed) / max(n_boundary, 1)
 
 
-def _notch_geometry(mask: np.ndarray, max_radius: int, rect: Rect | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-    """Notch half-widths (see :func:`notch_radii`) and the distance of each pixel of the padded crop to
-    the silhouette (None without a silhouette)."""
-    crop = _crop(mask, max_radius + 1, rect)
+def _closed(crop: np.ndarray, radius: int) -> np.ndarray:
+    """The closing (uint8 0/1) of a padded crop by an octagon of inradius ``radius`` (circumradius 1.12
+    ``radius``), grown one pixel at a time by alternating 3x3 crosses and squares.
+
+    An octagon is near enough a disk for closing noise, and fast: 0.8 ms for ``radius`` 10 on a 660x360
+    crop, against 2.0 ms for an elliptic 21x21 kernel and 3.0 ms for two exact distance transforms.
+    The crop's padding must exceed the circumradius.
+    """
+    cross, square = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3)), np.ones((3, 3), np.uint8)
+    out = crop
+    for i in range(radius):
+        out = cv2.dilate(out, square if i % 2 else cross)
+    for i in range(radius):
+        out = cv2.erode(out, square if i % 2 else cross)
+    return out
+
+
+def notch_radii(mask: np.ndarray, max_radius: int = 16, rect: Rect | None = None) -> np.ndarray:
+    """Half-widths (pixels) of a silhouette's notches: the background regions that a closing with an
+    octagon of inradius ``max_radius`` (see :func:`_closed`) fills, each measured by its largest distance
+    to the silhouette (regions of fewer than 3 pixels are left out). A closing of radius ``r`` fills the
+    notches of half-width below ``r``. ``rect``: the silhouette's bounding rectangle, if known.
+    """
+    crop = _crop(mask, int(np.ceil(1.12 * max_radius)) + 1, rect)
     if crop is None:
-        return np.zeros(0), None
-    # a closing by a disk from two exact Euclidean distance transforms, not cv2.morphologyEx: a 33x33
-    # elliptic kernel took 6.2 ms on a 660x360 crop, the transforms 3.1 ms (and one is needed anyway)
-    dist = _outside_distance(crop)
-    notches = (_closed(dist, max_radius) & ~crop.view(bool)).view(np.uint8)
+        return np.zeros(0)
+    notches = cv2.subtract(_closed(crop, max_radius), crop)
     n, labels = cv2.connectedComponents(notches, connectivity=8)
     if n <= 1:
-        return np.zeros(0), dist
+        return np.zeros(0)
+    dist = cv2.distanceTransform(1 - crop, cv2.DIST_L2, cv2.DIST_MASK_5)
     inside = labels > 0
     lab = labels[inside]
     widest = np.zeros(n)
     np.maximum.at(widest, lab, dist[inside])
     area = np.bincount(lab, minlength=n)
-    return widest[1:][area[1:] >= 3], dist
-
-
-def _outside_distance(crop: np.ndarray | None) -> np.ndarray | None:
-    """Each pixel's Euclidean distance to the silhouette (0 on it)."""
-    return None if crop is None else cv2.distanceTransform(1 - crop, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-
-
-def _closed(dist: np.ndarray, radius: float) -> np.ndarray:
-    """The closing by a disk of ``radius`` of the silhouette whose distance transform is ``dist``:
-    the dilation is ``dist <= radius``; its erosion keeps what lies farther than ``radius`` from outside it."""
-    dilated = (dist <= radius).view(np.uint8)
-    return cv2.distanceTransform(dilated, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) > radius
-
-
-def notch_radii(mask: np.ndarray, max_radius: int = 16) -> np.ndarray:
-    """Half-widths (pixels) of a silhouette's notches: the background regions that a closing with a disk
-    of ``max_radius`` fills, each measured by its largest distance to the silhouette (regions of fewer than
-    3 pixels are left out). A closing with a disk of radius ``r`` fills the notches of half-width below ``r``.
-    """
-    return _notch_geometry(mask, max_radius)[0]
+    return widest[1:][area[1:] >= 3]
 
 
 @dataclass(frozen=True)
@@ -259,6 +257,7 @@ def close_ragged(
     untouched = [0] * len(masks)
     if params.roughness <= 0:
         return masks, untouched
+
     def judge(i: int) -> tuple[Rect, bool]:
         rect = _rect(masks[i])
         return rect, max(rect[2:]) >= params.min_size and boundary_roughness(masks[i], rect) > params.roughness
@@ -269,23 +268,21 @@ def close_ragged(
     if not ragged:
         return masks, untouched
     # the notches of up to four of the ragged masks, spread over the ring: their pooled percentile is
-    # within a pixel or two of all eight's on dance_noisy, at half the cost (the labelling is the
-    # slow part: 24 ms for 8 masks over 2 threads)
+    # within a pixel or two of all eight's on dance_noisy, at half the cost of measuring them all
     sample = ragged[:: max(1, len(ragged) // params.sample_masks)][: params.sample_masks]
-    geometry = dict(zip(sample, per_mask(lambda k: _notch_geometry(masks[sample[k]], params.max_radius, rects[sample[k]]), len(sample))))
-    radii = np.concatenate([geometry[i][0] for i in sample])
+    radii = np.concatenate(per_mask(lambda k: notch_radii(masks[sample[k]], params.max_radius, rects[sample[k]]), len(sample)))
     if len(radii) == 0:
         return masks, untouched
     radius = int(min(np.ceil(np.percentile(radii, params.notch_percentile)), params.max_radius))
+    pad = int(np.ceil(1.12 * radius)) + 1
 
     def close(i: int) -> np.ndarray:
-        pad = params.max_radius + 1
-        dist = geometry[i][1] if i in geometry else _outside_distance(_crop(masks[i], pad, rects[i]))
-        if dist is None:
+        crop = _crop(masks[i], pad, rects[i])
+        if crop is None:
             return masks[i]
         x, y, w, h = rects[i]
         out = np.array(masks[i], bool)
-        out[y : y + h, x : x + w] |= _closed(dist, radius)[pad:-pad, pad:-pad]
+        out[y : y + h, x : x + w] |= _closed(crop, radius)[pad:-pad, pad:-pad].view(bool)
         return out
 
     closed = dict(zip(ragged, per_mask(lambda k: close(ragged[k]), len(ragged))))
