@@ -682,8 +682,9 @@ def visual_hull(
     closed (:func:`hullpose.silhouettes.close_gaps`) with a radius of ``close_voxels`` voxels as seen by
     that camera at the person's distance: cracks narrower than a voxel cannot be represented on the grid,
     and carved in they would cut spurious tunnels through the hull. A mask that ``closed_px`` says was
-    closed with a disk at least that wide already is not closed again (a closing by a disk contains the
-    closing by any smaller disk; for digital disks up to a few boundary pixels).
+    closed at least that wide already (by a disk, or an octagon around one) is not closed again: a
+    closing by a wider disk contains the closing by a narrower one (for digital disks, up to a few
+    boundary pixels).
 
     Raises
     ------

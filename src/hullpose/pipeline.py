@@ -196,7 +196,7 @@ class Reconstructor:
             res.timings["silhouettes"] = time.perf_counter() - t
             if any(closed_px):
                 n = sum(1 for r in closed_px if r)
-                res.notes.append(f"ragged silhouettes closed with a {max(closed_px)}-pixel disk ({n} of {len(masks)} cameras)")
+                res.notes.append(f"ragged silhouettes closed, radius {max(closed_px)} px ({n} of {len(masks)} cameras)")
             stage = "hull"
             t = time.perf_counter()
             hull = self.hull(masks, closed_px)

@@ -222,7 +222,7 @@ class RaggedParams:
     #: A mask whose :func:`boundary_roughness` exceeds this is ragged (clean ones: at most 0.06 measured;
     #: dance_noisy's: at least 0.11). 0 disables the closing.
     roughness: float = 0.08
-    #: Ragged masks are closed with a disk as wide as this percentile of their notches' half-widths.
+    #: Ragged masks are closed with a radius of this percentile of their notches' half-widths.
     notch_percentile: float = 98.0
     #: Largest closing radius (pixels) considered.
     max_radius: int = 16
