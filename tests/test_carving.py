@@ -393,3 +393,17 @@ def test_visual_hull_does_not_reclose_masks_closed_wider(body_scene):
     whole = visual_hull(group, cracked, grid_height=64, closed_px=[0] * len(cracked))
     np.testing.assert_array_equal(whole.occupancy, visual_hull(group, cracked, grid_height=64).occupancy)
     assert cut.occupancy.sum() < whole.occupancy.sum()
+
+
+def test_visual_hull_with_known_rectangles_equals_without(body_scene):
+    from hullpose.silhouettes import bounding_rect
+
+    group, _, masks, _ = body_scene
+    rects = [bounding_rect(m) for m in masks]
+    a = visual_hull(group, masks, grid_height=64)
+    b = visual_hull(group, masks, grid_height=64, rects=rects)
+    np.testing.assert_array_equal(a.occupancy, b.occupancy)
+    np.testing.assert_array_equal(a.origin, b.origin)
+    # the rectangles are used, not recomputed: wrong ones give another box
+    shifted = [(x + 20, y, w, h) for x, y, w, h in rects]
+    assert not np.array_equal(visual_hull(group, masks, grid_height=64, rects=shifted).origin, a.origin)

@@ -674,6 +674,7 @@ def visual_hull(
     margin_voxels: int = 2,
     close_voxels: float = 1.0,
     closed_px: Sequence[int] | None = None,
+    rects: Sequence[tuple[int, int, int, int]] | None = None,
 ) -> Volume:
     """The visual hull of one frame on the adaptive grid of section 4.1 of the reference method.
 
@@ -684,14 +685,14 @@ def visual_hull(
     and carved in they would cut spurious tunnels through the hull. A mask that ``closed_px`` says was
     closed at least that wide already (by a disk, or an octagon around one) is not closed again: a
     closing by a wider disk contains the closing by a narrower one (for digital disks, up to a few
-    boundary pixels).
+    boundary pixels). ``rects``: the masks' bounding rectangles, if known already.
 
     Raises
     ------
     ReconstructionError
         No usable bounding box, or an empty hull (the silhouettes do not agree on any voxel).
     """
-    box = bounding_box(cameras, masks)
+    box = bounding_box(cameras, masks, rects=None if rects is None else list(rects))
     ext = (box.hi - box.lo).max()
     pad = ext / grid_height * margin_voxels
     origin, voxel, shape = grid_for_box(box.lo - pad, box.hi + pad, grid_height + 2 * margin_voxels)
@@ -699,7 +700,7 @@ def visual_hull(
         centre = (box.lo + box.hi) / 2
         done = list(closed_px) if closed_px is not None else [0] * len(masks)
         radii = [int(round(close_voxels * max(cam.K[0, 0], cam.K[1, 1]) * voxel / np.linalg.norm(cam.center - centre))) for cam in cameras]
-        masks = [m if done[i] >= radii[i] else close_gaps(m, radii[i]) for i, m in enumerate(masks)]
+        masks = [m if done[i] >= radii[i] else close_gaps(m, radii[i], None if rects is None else rects[i]) for i, m in enumerate(masks)]
     occ = carve(cameras, masks, origin, voxel, shape, min_views=min_views, conservative=conservative)
     if not occ.any():
         raise ReconstructionError("the visual hull is empty: the silhouettes do not agree on any voxel (check calibration and masks)")

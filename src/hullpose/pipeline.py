@@ -25,6 +25,7 @@ from hullpose.silhouettes import (
     AdaptiveBackground,
     RaggedParams,
     SubtractionParams,
+    bounding_rect,
     close_ragged,
     fill_small_holes,
     subtract_background,
@@ -146,13 +147,19 @@ class Reconstructor:
         """One boolean silhouette per camera for ``frame``."""
         return self.silhouettes_and_closing(frame)[0]
 
-    def silhouettes_and_closing(self, frame: int) -> tuple[list[np.ndarray], list[int]]:
-        """The silhouettes, and the radius (pixels) each was closed with for being ragged (0: not ragged)."""
+    def silhouettes_and_closing(self, frame: int) -> tuple[list[np.ndarray], list[int], list[tuple]]:
+        """The silhouettes, the radius (pixels) each was closed with for being ragged (0: not ragged), and
+        their bounding rectangles (computed once: see :func:`hullpose.silhouettes.bounding_rect`)."""
         cap = self.capture
         if self.source == "mask":
             frac = self.options.mask_hole_fraction
-            # read_mask gives a fresh boolean array already (binarize_mask would only copy it)
-            masks = self._per_camera(lambda i: fill_small_holes(cap.read_mask(i, frame), frac))
+
+            def read(i: int) -> tuple[np.ndarray, tuple]:
+                m = cap.read_mask(i, frame)  # a fresh boolean array already (binarize_mask would only copy it)
+                rect = bounding_rect(m)
+                return fill_small_holes(m, frac, rect), rect  # filling holes stays inside the rectangle
+
+            masks, rects = map(list, zip(*self._per_camera(read)))
         elif self.source == "subtract":
             if self._plates is None:
                 self._plates = self._per_camera(cap.read_background)
@@ -162,7 +169,10 @@ class Reconstructor:
             if self._adaptive is None:
                 self._adaptive = self._learn_adaptive()
             masks = self._per_camera(lambda i: self._adaptive[i].apply(cap.read_image(i, frame)))
-        return close_ragged(masks, self.options.ragged, per_mask=self._per_camera)
+        if self.source != "mask":
+            rects = self._per_camera(lambda i: bounding_rect(masks[i]))
+        masks, closed_px = close_ragged(masks, self.options.ragged, per_mask=self._per_camera, rects=rects)
+        return masks, closed_px, rects  # closings stay inside the rectangles
 
     def _learn_adaptive(self, samples: int = 60) -> list[AdaptiveBackground]:
         frames = self.capture.frames
@@ -173,11 +183,18 @@ class Reconstructor:
                 model.learn(self.capture.read_image(i, f))
         return models
 
-    def hull(self, masks: list[np.ndarray], closed_px: list[int] | None = None) -> Volume:
-        """The visual hull; ``closed_px``: the radius each mask was closed with already (see ``visual_hull``)."""
+    def hull(self, masks: list[np.ndarray], closed_px: list[int] | None = None, rects: list[tuple] | None = None) -> Volume:
+        """The visual hull; ``closed_px``, ``rects``: the radius each mask was closed with already and the
+        masks' bounding rectangles, if known (see ``visual_hull``)."""
         o = self.options
         return visual_hull(
-            self.capture.cameras, masks, grid_height=o.grid_height, min_views=o.min_views, conservative=o.conservative, closed_px=closed_px
+            self.capture.cameras,
+            masks,
+            grid_height=o.grid_height,
+            min_views=o.min_views,
+            conservative=o.conservative,
+            closed_px=closed_px,
+            rects=rects,
         )
 
     def skeleton(self, volume: Volume) -> Volume:
@@ -192,14 +209,14 @@ class Reconstructor:
         stage = "silhouettes"
         try:
             t = time.perf_counter()
-            masks, closed_px = self.silhouettes_and_closing(frame)
+            masks, closed_px, rects = self.silhouettes_and_closing(frame)
             res.timings["silhouettes"] = time.perf_counter() - t
             if any(closed_px):
                 n = sum(1 for r in closed_px if r)
                 res.notes.append(f"ragged silhouettes closed, radius {max(closed_px)} px ({n} of {len(masks)} cameras)")
             stage = "hull"
             t = time.perf_counter()
-            hull = self.hull(masks, closed_px)
+            hull = self.hull(masks, closed_px, rects)
             res.timings["hull"] = time.perf_counter() - t
             res.notes += hull.meta.get("box_notes", [])
             stage = "thinning"

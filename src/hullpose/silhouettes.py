@@ -44,6 +44,16 @@ class SubtractionParams:
     max_hole_fraction: float = 0.01
 
 
+Rect = tuple[int, int, int, int]  # x, y, width, height (pixels), as cv2.boundingRect; (0, 0, 0, 0) if empty
+
+
+def bounding_rect(mask: np.ndarray) -> Rect:
+    """The silhouette's bounding rectangle. It scans the whole image (0.3 ms at 1600x1200), so the
+    pipeline computes it once per mask and hands it on: hole filling, closings and the bounding box
+    only change or read pixels inside it."""
+    return cv2.boundingRect(np.ascontiguousarray(mask, bool).view(np.uint8))
+
+
 def binarize_mask(mask: np.ndarray, threshold: int = 127) -> np.ndarray:
     """A given mask (uint8 or bool, (H, W) or (H, W, C)) as a boolean silhouette (person = True)."""
     m = np.asarray(mask)
@@ -78,7 +88,7 @@ def clean_silhouette(fg: np.ndarray, params: SubtractionParams = SubtractionPara
     return fill_small_holes(out, params.max_hole_fraction)
 
 
-def fill_small_holes(mask: np.ndarray, max_fraction: float) -> np.ndarray:
+def fill_small_holes(mask: np.ndarray, max_fraction: float, rect: Rect | None = None) -> np.ndarray:
     """Fill the background regions enclosed by the silhouette that are smaller than ``max_fraction``
     of its area (4-connected background; regions touching the image border are never holes).
 
@@ -98,7 +108,7 @@ def fill_small_holes(mask: np.ndarray, max_fraction: float) -> np.ndarray:
     # frame this takes 11 ms instead of 95 ms. The areas come from a bincount of the labels: OpenCV's
     # connectedComponentsWithStats costs ~0.8 ms more per mask than connectedComponents (same labels).
     out = np.ascontiguousarray(out)
-    x, y, w, h = cv2.boundingRect(out.view(np.uint8))
+    x, y, w, h = bounding_rect(out) if rect is None else rect
     if w == 0 or h == 0:
         return out  # no silhouette: all background touches the border
     crop = out[y : y + h, x : x + w]
@@ -115,17 +125,17 @@ def fill_small_holes(mask: np.ndarray, max_fraction: float) -> np.ndarray:
     return out
 
 
-def close_gaps(mask: np.ndarray, radius: int) -> np.ndarray:
+def close_gaps(mask: np.ndarray, radius: int, rect: Rect | None = None) -> np.ndarray:
     """Morphological closing with a disk of ``radius`` pixels, computed on the silhouette's bounding box only.
 
     Closes cracks narrower than about ``2 * radius`` pixels (e.g. a sliver of background between two
     overlapping limbs): carved through the hull, each such crack becomes a thin cut that the
     topology-preserving thinning must keep as a loop.
     """
-    m = np.asarray(mask, bool)
+    m = np.ascontiguousarray(mask, bool)
     if radius <= 0:
         return m.copy()
-    x, y, w, h = cv2.boundingRect(m.view(np.uint8))
+    x, y, w, h = bounding_rect(m) if rect is None else rect
     if w == 0:
         return m.copy()
     pad = radius + 1
@@ -139,18 +149,12 @@ def close_gaps(mask: np.ndarray, radius: int) -> np.ndarray:
     return out
 
 
-Rect = tuple[int, int, int, int]  # x, y, width, height (pixels)
-
-
-def _rect(mask: np.ndarray) -> Rect:
-    """The silhouette's bounding rectangle (0.5 ms on a 1600x1200 mask: computed once per mask)."""
-    return cv2.boundingRect(np.ascontiguousarray(mask, bool).view(np.uint8))
 
 
 def _crop(mask: np.ndarray, pad: int, rect: Rect | None = None) -> np.ndarray | None:
     """The silhouette's bounding rectangle with ``pad`` pixels of background around it (uint8), or None."""
     m = np.asarray(mask, bool)
-    x, y, w, h = _rect(m) if rect is None else rect
+    x, y, w, h = bounding_rect(m) if rect is None else rect
     if w == 0 or h == 0:
         return None
     crop = np.zeros((h + 2 * pad, w + 2 * pad), np.uint8)
@@ -238,6 +242,7 @@ def close_ragged(
     masks: list[np.ndarray],
     params: RaggedParams = RaggedParams(),
     per_mask: Callable[[Callable[[int], object], int], list] | None = None,
+    rects: list[Rect] | None = None,
 ) -> tuple[list[np.ndarray], list[int]]:
     """Close the ragged silhouettes of one frame; returns the masks and the radius (pixels) each was
     closed with (0: left as it was).
@@ -249,7 +254,8 @@ def close_ragged(
     so it follows the noise's own scale (9-13 px on dance_noisy). Smooth masks are left as they are: on
     them a closing that wide would also fill the real gaps between limbs held close together.
 
-    ``per_mask(fn, n)`` computes ``[fn(i) for i in range(n)]``, e.g. over threads.
+    ``per_mask(fn, n)`` computes ``[fn(i) for i in range(n)]``, e.g. over threads; ``rects``: the masks'
+    bounding rectangles, if known (the closing stays inside them).
     """
     masks = list(masks)
     if per_mask is None:
@@ -259,7 +265,7 @@ def close_ragged(
         return masks, untouched
 
     def judge(i: int) -> tuple[Rect, bool]:
-        rect = _rect(masks[i])
+        rect = bounding_rect(masks[i]) if rects is None else rects[i]
         return rect, max(rect[2:]) >= params.min_size and boundary_roughness(masks[i], rect) > params.roughness
 
     judged = per_mask(judge, len(masks))

@@ -120,9 +120,12 @@ class Volume:
 
 
 # --- bounding box by frustum intersection -------------------------------------------------------------------
-def silhouette_rect(mask: np.ndarray) -> tuple[float, float, float, float] | None:
-    """Bounding rectangle ``(u0, v0, u1, v1)`` of a silhouette, widened by half a pixel; None if empty."""
-    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask, dtype=bool).view(np.uint8))
+def silhouette_rect(mask: np.ndarray, rect: tuple[int, int, int, int] | None = None) -> tuple[float, float, float, float] | None:
+    """Bounding rectangle ``(u0, v0, u1, v1)`` of a silhouette, widened by half a pixel; None if empty.
+
+    ``rect``: its ``cv2.boundingRect`` (x, y, w, h), if known already.
+    """
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask, dtype=bool).view(np.uint8)) if rect is None else rect
     if w == 0 or h == 0:
         return None
     return (x - 0.5, y - 0.5, x + w - 0.5, y + h - 0.5)
@@ -138,7 +141,7 @@ class BoxResult:
     notes: list[str]
 
 
-def bounding_box(cameras: CameraGroup, masks: list[np.ndarray], *, margin: float = 0.0) -> BoxResult:
+def bounding_box(cameras: CameraGroup, masks: list[np.ndarray], *, margin: float = 0.0, rects: list | None = None) -> BoxResult:
     """Axis-aligned box of the intersection of the silhouettes' bounding-rectangle frusta.
 
     A camera whose silhouette is empty is left out (and said so in ``notes``); a side of a rectangle that
@@ -148,6 +151,8 @@ def bounding_box(cameras: CameraGroup, masks: list[np.ndarray], *, margin: float
     ----------
     margin : float
         Added on every side, world units.
+    rects : list of (x, y, w, h), optional
+        The masks' bounding rectangles, if known already.
 
     Raises
     ------
@@ -155,8 +160,8 @@ def bounding_box(cameras: CameraGroup, masks: list[np.ndarray], *, margin: float
         Fewer than two cameras see anything, or the frusta do not intersect in a bounded region.
     """
     rows, used, notes = [], [], []
-    for cam, mask in zip(cameras, masks):
-        rect = silhouette_rect(mask)
+    for i, (cam, mask) in enumerate(zip(cameras, masks)):
+        rect = silhouette_rect(mask, None if rects is None else rects[i])
         if rect is None:
             notes.append(f"camera {cam.name}: empty silhouette, not used for the bounding box")
             continue
