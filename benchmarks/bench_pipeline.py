@@ -19,6 +19,7 @@ from hullpose.capture import open_capture
 from hullpose.evaluation import evaluate_arrays
 from hullpose.keypoints import KEYPOINT_NAMES, read_keypoints
 from hullpose.pipeline import PipelineOptions, Reconstructor
+from hullpose.silhouettes import RaggedParams
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 STAGES = ("silhouettes", "hull", "thinning", "registration", "total")
@@ -31,12 +32,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grid-height", type=int, default=PipelineOptions().grid_height)
     ap.add_argument("--thinning", default=PipelineOptions().thinning)
     ap.add_argument("--per-keypoint", action="store_true", help="also print per-keypoint errors")
+    ap.add_argument("--no-ragged", action="store_true", help="do not close ragged masks (to measure what the closing does)")
     args = ap.parse_args(argv)
     if not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
         return 0
     names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if p.is_dir())
-    opts = PipelineOptions(grid_height=args.grid_height, thinning=args.thinning)
+    opts = PipelineOptions(grid_height=args.grid_height, thinning=args.thinning, ragged=RaggedParams(roughness=0.0) if args.no_ragged else RaggedParams())
     acc_rows, speed_rows, per_kp = [], [], {}
     for name in names:
         cap = open_capture(SHARED / name)
