@@ -37,6 +37,8 @@ bench: $(STAMP)
 	$(VPY) benchmarks/bench_silhouettes.py $(BENCH_ARGS)
 	$(VPY) benchmarks/bench_carving.py $(BENCH_ARGS)
 	$(VPY) benchmarks/bench_thinning.py
+	$(VPY) benchmarks/bench_ragged.py
+	$(VPY) benchmarks/bench_pipeline.py --step 3 --per-keypoint
 
 clean-venv:
 	rm -rf $(VENV)

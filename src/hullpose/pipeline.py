@@ -165,11 +165,11 @@ class Reconstructor:
                 self._plates = self._per_camera(cap.read_background)
             params = self.options.subtraction
             masks = self._per_camera(lambda i: subtract_background(cap.read_image(i, frame), self._plates[i], params))
+            rects = self._per_camera(lambda i: bounding_rect(masks[i]))
         else:
             if self._adaptive is None:
                 self._adaptive = self._learn_adaptive()
             masks = self._per_camera(lambda i: self._adaptive[i].apply(cap.read_image(i, frame)))
-        if self.source != "mask":
             rects = self._per_camera(lambda i: bounding_rect(masks[i]))
         masks, closed_px = close_ragged(masks, self.options.ragged, per_mask=self._per_camera, rects=rects)
         return masks, closed_px, rects  # closings stay inside the rectangles
