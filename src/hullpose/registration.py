@@ -60,7 +60,6 @@ HIP_HALF_SEPARATION = 0.05
 KNEE_WEIGHT_GIVEN_FEET = 0.25
 #: Hull points farther than this (fraction of stature) from a hand's or foot's skeleton are not its own.
 OWNER_REACH = 0.15
-SKULL_BASE = 0.025  # the skull base above the middle of the neck
 HEAD_RADIUS = 0.06  # about half the head's breadth (0.11 H) or length
 #: Rule 4 in units of the rough stature ``stature0`` (the longest end-to-end path / 1.15), which
 #: overestimates the stature by about a third (26-connected paths zigzag; arms may be overhead): the
@@ -449,16 +448,19 @@ def _register(
         neck_s = 0.6 * chest_s
         pos[INDEX["neck"]] = _at(trunk, trunk_arc, neck_s)
         conf[INDEX["neck"]] = 0.5
-    # head: the centroid of the hull above the skull base (a little above the neck's middle), across the
-    # plane perpendicular to the neck -> head-end direction, within a head's reach of that axis (so that a
-    # hand held to the head or the top of a raised shoulder does not count)
+    # head: the centroid of the hull beyond the plane through the neck's middle perpendicular to the
+    # neck -> head-end direction, within a head's reach of that axis (so that a hand held to the head or
+    # the top of a raised shoulder does not count). The model's head lies above the skull base, but a
+    # plane through the skull base (a little above the neck's middle) cuts off the jaw, which hangs below
+    # it in front: that centroid sat 17 mm above the true one on the clean captures, this one 2 mm. (Both
+    # sit ~40 mm behind it, as does the hull's own centroid around the true centre: the hull's excess.)
     axis = trunk[0] - pos[INDEX["neck"]]
     if np.linalg.norm(axis) > 1e-9:
         axis /= np.linalg.norm(axis)
         rel = sub - pos[INDEX["neck"]]
         along = rel @ axis
         across = np.linalg.norm(rel - along[:, None] * axis, axis=1)
-        m = (along > SKULL_BASE * H) & (along < 0.25 * H) & (across < 0.09 * H)
+        m = (along > 0) & (along < 0.25 * H) & (across < 0.09 * H)
     else:
         m = np.zeros(len(sub), bool)
     if m.sum() >= 5:
