@@ -597,8 +597,11 @@ def _register(
 SHOULDER_DROP = 0.07
 #: ...at most this far from the midline (half the biacromial breadth, 0.129 H, plus soft tissue)...
 SHOULDER_HALF_WIDTH = 0.135
-#: ...and this far inside the outer surface of the shoulder (the deltoid's thickness).
+#: ...and this far inside the outer surface of the shoulder (the deltoid's thickness), at the depth of
+#: the section's outer part within this of the torso's middle (the chest's half-depth, ~0.07 H, and a
+#: margin).
 SHOULDER_INSET = 0.03
+SHOULDER_HALF_DEPTH = 0.08
 
 
 def _shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.ndarray, H: float):
@@ -606,7 +609,8 @@ def _shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.
 
     The section is a thin slab perpendicular to the trunk (pelvis -> neck) at the shoulder joints' height;
     on each side the joint lies a deltoid's thickness inside the section's outer edge (capped at the
-    shoulder's half-width, for arms held out sideways), at the section's mean depth on that side.
+    shoulder's half-width, for arms held out sideways), at the median depth of the section's outer part
+    on that side, leaving out what lies beyond the chest's front or back.
     Returns None when the slab is empty.
     """
     t = neck - pelvis
@@ -622,6 +626,11 @@ def _shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.
     rel = sub - centre
     h, x, y = rel @ t, rel @ rp, rel @ fp
     slab = (np.abs(h) < 0.025 * H) & (np.abs(y) < 0.15 * H) & (np.abs(x) < 0.3 * H)
+    if not slab.any():
+        return None
+    edge_all = float(np.percentile(np.abs(x[slab]), 98))
+    inner = slab & (np.abs(x) < 0.5 * min(edge_all, SHOULDER_HALF_WIDTH * H))
+    torso_depth = float(np.median(y[inner])) if inner.any() else 0.0
     out = []
     for sign in (-1.0, 1.0):  # the person's left is -right
         side = slab & (sign * x > 0)
@@ -629,7 +638,11 @@ def _shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.
             return None
         edge = min(float(np.percentile(sign * x[side], 98)), SHOULDER_HALF_WIDTH * H)
         lateral = max(edge - SHOULDER_INSET * H, 0.0)
-        near = side & (sign * x > 0.5 * edge)
+        # the section's depth on that side, from its outer half but not from what lies beyond the chest's
+        # front or back (an arm held forward at shoulder height, waving, is no shoulder)
+        near = side & (sign * x > 0.5 * edge) & (np.abs(y - torso_depth) < SHOULDER_HALF_DEPTH * H)
+        if not near.any():
+            near = side & (sign * x > 0.5 * edge)
         depth = float(np.median(y[near])) if near.any() else 0.0
         out.append(centre + sign * lateral * rp + depth * fp)
     return out
