@@ -100,6 +100,20 @@ def test_hips_midpoint_is_centred_front_to_back_in_the_hull():
     np.testing.assert_array_equal(_centre_front_to_back(sub + 500.0, mid, up, lateral, H), mid)
 
 
+def test_a_shoulder_is_not_pulled_forward_by_its_arm_held_out_in_front():
+    from hullpose.registration import _shoulders
+
+    H = 100.0
+    g = np.stack(np.meshgrid(np.arange(-15, 16), np.arange(-6, 7), np.arange(70, 77), indexing="ij"), -1).reshape(-1, 3)
+    torso = g.astype(float)  # the chest at shoulder height: 30 wide (x), 12 deep (y, forward +y)
+    a = np.stack(np.meshgrid(np.arange(9, 15), np.arange(7, 41), np.arange(71, 76), indexing="ij"), -1).reshape(-1, 3)
+    arm = a.astype(float)  # the right arm (+x) held forward at shoulder height
+    sub = np.concatenate([torso, arm])
+    left, right = _shoulders(sub, np.array([0.0, 0, 80]), np.array([0.0, 0, 50]), np.array([1.0, 0, 0]), H)
+    assert abs(right[1]) < 2.0 and abs(left[1]) < 2.0  # both at the chest's mid-depth
+    assert right[0] > 5 and left[0] < -5  # on the person's own sides
+
+
 def test_sphere_fit_recovers_a_sphere():
     rng = np.random.default_rng(1)
     d = rng.normal(size=(500, 3))
