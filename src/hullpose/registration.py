@@ -759,9 +759,14 @@ def _limb(vox, raw, centroid_near, smooth, H, params: RegistrationParams, *, dis
         out["end"], out["end_conf"] = (c, 0.9) if c is not None else (pts[-1], 0.5)
         out["mid2"], out["mid2_conf"] = _at(pts, arc, s_wr), 0.6  # wrist (not a model keypoint)
         s_dist = s_wr
-    # middle joint (knee / elbow): curvature extremum around its expected place, else by proportion
+    # middle joint (knee / elbow): curvature extremum between its expected place (a shank or forearm
+    # from the distal joint) and a third of a segment towards the end, else by proportion. Not towards
+    # the trunk: where a limb hangs against the body its branch turns into the torso's medial axis, a
+    # sharper turn than a straight elbow's, and taking it put elbows 70-125 mm too high on the 6-camera
+    # walk (every 3rd frame, searching both ways -> this way: walk 27.4 -> 25.1, walk_left_6cam_distorted
+    # 39.1 -> 33.2, jumping_jacks 27.3 -> 24.2 mm; no capture worse)
     expect = s_dist - seg_mid * H
-    s_mid, ang = _bend(pts, arc, expect - 0.35 * seg_mid * H, expect + 0.35 * seg_mid * H, 0.06 * H)
+    s_mid, ang = _bend(pts, arc, expect, expect + 0.35 * seg_mid * H, 0.06 * H)
     if ang >= params.bend_degrees and s_mid > 0:
         out["mid1"], out["mid1_conf"] = _at(pts, arc, s_mid), 0.9
     else:
