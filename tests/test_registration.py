@@ -114,6 +114,22 @@ def test_a_shoulder_is_not_pulled_forward_by_its_arm_held_out_in_front():
     assert right[0] > 5 and left[0] < -5  # on the person's own sides
 
 
+def test_an_elbow_is_not_taken_at_the_turn_of_the_arm_into_the_torso():
+    """An arm hanging straight whose branch turns into the torso a little above the elbow's expected
+    place: the elbow goes where the proportions put it, not to that turn."""
+    from hullpose.registration import FOREARM, HAND, RegistrationParams, _limb
+
+    H = 200.0
+    across = np.stack([np.arange(0, 56), np.zeros(56), np.zeros(56)], axis=1)  # from the torso's axis out
+    down = np.stack([np.full(65, 55), np.zeros(65), -np.arange(1, 66)], axis=1)  # then straight down
+    pts = np.concatenate([across, down]).astype(float)
+    arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    arm = _limb(list(range(len(pts))), lambda vox: (pts[vox], arc), lambda *a: None, 2.0, H, RegistrationParams(), distal=(FOREARM, 0.186), leg=False)
+    expect = arc[-1] - 0.8 * HAND * H - FOREARM * H  # ~73.5: 18.5 below the turn at 55
+    assert arm["mid1_conf"] == 0.6
+    np.testing.assert_allclose(arm["mid1"], [55, 0, -(expect - 55)], atol=1.5)
+
+
 def test_sphere_fit_recovers_a_sphere():
     rng = np.random.default_rng(1)
     d = rng.normal(size=(500, 3))
