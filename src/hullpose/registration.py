@@ -58,6 +58,13 @@ HIP_HALF_SEPARATION = 0.05
 #: Chosen among 1, 0.5, 0.25 and 0 on all shared captures: 0.25 is best on both kick and dance_noisy
 #: and changes no other capture by more than 1 mm.
 KNEE_WEIGHT_GIVEN_FEET = 0.25
+#: Hand centres: the centroid of the hull a hand's branch owns beyond half a hand's length from its end
+#: point. From the wrist (0.8 hand lengths from the end), the hull's excess around the wrist pulled it
+#: 16 mm towards the wrist on the clean shared captures. Chosen among 0.4/0.5/0.6/0.8: 0.5 is best, or
+#: within 0.3 mm of it, on every shared capture, and on the synthetic capsule body of the tests it takes
+#: the hands from 22-39 to 7-19 mm. (The same for the feet, from a third of a foot past the ankle,
+#: halved the feet's error on the shared captures but doubled it on the capsule body: not kept.)
+HAND_FROM_END = 0.5
 #: Hull points farther than this (fraction of stature) from a hand's or foot's skeleton are not its own.
 OWNER_REACH = 0.15
 HEAD_RADIUS = 0.06  # about half the head's breadth (0.11 H) or length
@@ -753,9 +760,10 @@ def _limb(vox, raw, centroid_near, smooth, H, params: RegistrationParams, *, dis
         out["end"], out["end_conf"] = (c, 0.9) if c is not None else (pts[-1], 0.5)
         s_dist = s_ank
     else:
-        # hand: centroid of the hull past the wrist (a hand's length from the end, less the tip's retreat)
+        # wrist: a hand's length from the end, less the tip's retreat; the hand: the centroid of the hull
+        # beyond HAND_FROM_END (see there)
         s_wr = L - 0.8 * HAND * H
-        c = centroid_near(vox, a_raw, s_wr * to_raw)
+        c = centroid_near(vox, a_raw, (L - HAND_FROM_END * HAND * H) * to_raw)
         out["end"], out["end_conf"] = (c, 0.9) if c is not None else (pts[-1], 0.5)
         out["mid2"], out["mid2_conf"] = _at(pts, arc, s_wr), 0.6  # wrist (not a model keypoint)
         s_dist = s_wr
