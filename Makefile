@@ -38,6 +38,7 @@ bench: $(STAMP)
 	$(VPY) benchmarks/bench_carving.py $(BENCH_ARGS)
 	$(VPY) benchmarks/bench_thinning.py
 	$(VPY) benchmarks/bench_ragged.py
+	$(VPY) benchmarks/bench_synthetic.py
 	$(VPY) benchmarks/bench_pipeline.py --step 3 --per-keypoint
 
 clean-venv:
