@@ -125,32 +125,6 @@ def fill_small_holes(mask: np.ndarray, max_fraction: float, rect: Rect | None = 
     return out
 
 
-def close_gaps(mask: np.ndarray, radius: int, rect: Rect | None = None) -> np.ndarray:
-    """Morphological closing with a disk of ``radius`` pixels, computed on the silhouette's bounding box only.
-
-    Closes cracks narrower than about ``2 * radius`` pixels (e.g. a sliver of background between two
-    overlapping limbs): carved through the hull, each such crack becomes a thin cut that the
-    topology-preserving thinning must keep as a loop.
-    """
-    m = np.ascontiguousarray(mask, bool)
-    if radius <= 0:
-        return m.copy()
-    x, y, w, h = bounding_rect(m) if rect is None else rect
-    if w == 0:
-        return m.copy()
-    pad = radius + 1
-    crop = np.zeros((h + 2 * pad, w + 2 * pad), np.uint8)
-    crop[pad:-pad, pad:-pad] = m[y : y + h, x : x + w]
-    closed = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(radius))[pad:-pad, pad:-pad]
-    # outside its bounding rectangle the mask is all background: a zeroed array (pages mapped lazily)
-    # instead of a full copy saves ~0.6 ms on 8 masks of 1600x1200
-    out = np.zeros(m.shape, bool)
-    np.logical_or(m[y : y + h, x : x + w], closed, out=out[y : y + h, x : x + w])
-    return out
-
-
-
-
 def _crop(mask: np.ndarray, pad: int, rect: Rect | None = None) -> np.ndarray | None:
     """The silhouette's bounding rectangle with ``pad`` pixels of background around it (uint8), or None."""
     m = np.asarray(mask, bool)
@@ -160,6 +134,37 @@ def _crop(mask: np.ndarray, pad: int, rect: Rect | None = None) -> np.ndarray | 
     crop = np.zeros((h + 2 * pad, w + 2 * pad), np.uint8)
     crop[pad:-pad, pad:-pad] = m[y : y + h, x : x + w]
     return crop
+
+
+def _close_within(mask: np.ndarray, pad: int, closing: Callable[[np.ndarray], np.ndarray], rect: Rect | None = None) -> np.ndarray:
+    """``mask`` (a new bool array) with a closing added that is computed on its bounding rectangle only.
+
+    ``closing`` maps the rectangle's crop, padded with ``pad`` pixels of background (more than the
+    structuring element reaches), to its closing (uint8 0/1); a closing never leaves the rectangle.
+    """
+    m = np.ascontiguousarray(mask, bool)
+    x, y, w, h = bounding_rect(m) if rect is None else rect
+    crop = _crop(m, pad, (x, y, w, h))
+    if crop is None:
+        return m.copy()
+    closed = closing(crop)[pad:-pad, pad:-pad].view(bool)
+    # outside its bounding rectangle the mask is all background: a zeroed array (pages mapped lazily)
+    # instead of a full copy saves ~0.6 ms on 8 masks of 1600x1200
+    out = np.zeros(m.shape, bool)
+    np.logical_or(m[y : y + h, x : x + w], closed, out=out[y : y + h, x : x + w])
+    return out
+
+
+def close_gaps(mask: np.ndarray, radius: int, rect: Rect | None = None) -> np.ndarray:
+    """Morphological closing with a disk of ``radius`` pixels, computed on the silhouette's bounding box only.
+
+    Closes cracks narrower than about ``2 * radius`` pixels (e.g. a sliver of background between two
+    overlapping limbs): carved through the hull, each such crack becomes a thin cut that the
+    topology-preserving thinning must keep as a loop.
+    """
+    if radius <= 0:
+        return np.array(mask, bool)
+    return _close_within(mask, radius + 1, lambda crop: cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(radius)), rect)
 
 
 def boundary_roughness(mask: np.ndarray, rect: Rect | None = None) -> float:
@@ -197,13 +202,18 @@ def _closed(crop: np.ndarray, radius: int) -> np.ndarray:
     return out
 
 
+def _octagon_pad(radius: int) -> int:
+    """Padding a crop needs for :func:`_closed` with ``radius``: beyond the octagon's circumradius."""
+    return int(np.ceil(1.12 * radius)) + 1
+
+
 def notch_radii(mask: np.ndarray, max_radius: int = 16, rect: Rect | None = None) -> np.ndarray:
     """Half-widths (pixels) of a silhouette's notches: the background regions that a closing with an
     octagon of inradius ``max_radius`` (see :func:`_closed`) fills, each measured by its largest distance
     to the silhouette (regions of fewer than 3 pixels are left out). A closing of radius ``r`` fills the
     notches of half-width below ``r``. ``rect``: the silhouette's bounding rectangle, if known.
     """
-    crop = _crop(mask, int(np.ceil(1.12 * max_radius)) + 1, rect)
+    crop = _crop(mask, _octagon_pad(max_radius), rect)
     if crop is None:
         return np.zeros(0)
     notches = cv2.subtract(_closed(crop, max_radius), crop)
@@ -280,16 +290,9 @@ def close_ragged(
     if len(radii) == 0:
         return masks, untouched
     radius = int(min(np.ceil(np.percentile(radii, params.notch_percentile)), params.max_radius))
-    pad = int(np.ceil(1.12 * radius)) + 1
 
     def close(i: int) -> np.ndarray:
-        crop = _crop(masks[i], pad, rects[i])
-        if crop is None:
-            return masks[i]
-        x, y, w, h = rects[i]
-        out = np.array(masks[i], bool)
-        out[y : y + h, x : x + w] |= _closed(crop, radius)[pad:-pad, pad:-pad].view(bool)
-        return out
+        return _close_within(masks[i], _octagon_pad(radius), lambda crop: _closed(crop, radius), rects[i])
 
     closed = dict(zip(ragged, per_mask(lambda k: close(ragged[k]), len(ragged))))
     return [closed.get(i, m) for i, m in enumerate(masks)], [radius if i in closed else 0 for i in range(len(masks))]
