@@ -320,6 +320,20 @@ _UNSEEN, _MISS, _HIT, _UNKNOWN = -1, 0, 1, 2
 
 
 @njit(cache=True, inline="always")
+def _centre_test(xc0, xc1, xc2, intr, dist, has_dist, masks, offsets, crop_sizes, sizes, c):  # pragma: no cover - numba
+    """Per-voxel test of camera c at the voxel's centre: _HIT when its pixel is silhouette, _MISS when it
+    is background, _UNSEEN when the centre is behind the camera or projects outside the image."""
+    if xc2 <= 0:
+        return _UNSEEN
+    u, v = _pixel(xc0, xc1, xc2, intr, dist, has_dist, c)
+    ui = int(np.floor(u + 0.5))
+    vi = int(np.floor(v + 0.5))
+    if ui < 0 or vi < 0 or ui >= sizes[c, 0] or vi >= sizes[c, 1]:
+        return _UNSEEN
+    return _HIT if _mask_at(masks, offsets, crop_sizes, c, ui, vi) else _MISS
+
+
+@njit(cache=True, inline="always")
 def _footprint_test(xc0, xc1, xc2, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, radius, c):  # pragma: no cover
     """Conservative per-voxel test of camera c: _HIT when a silhouette pixel lies in the voxel's footprint,
     _MISS when none does, _UNSEEN when the footprint is behind the camera or (partly) off the image."""
@@ -354,19 +368,13 @@ def _carve_centres(tx, ty, tz, intr, dist, has_dist, masks, offsets, crop_sizes,
                 misses = 0
                 hits = 0
                 for c in range(C):
-                    xc2 = tx[c, i, 2] + ty[c, j, 2] + tz[c, k, 2]
-                    if xc2 <= 0:
-                        continue  # behind this camera: not seen
                     xc0 = tx[c, i, 0] + ty[c, j, 0] + tz[c, k, 0]
                     xc1 = tx[c, i, 1] + ty[c, j, 1] + tz[c, k, 1]
-                    u, v = _pixel(xc0, xc1, xc2, intr, dist, has_dist, c)
-                    ui = int(np.floor(u + 0.5))
-                    vi = int(np.floor(v + 0.5))
-                    if ui < 0 or vi < 0 or ui >= sizes[c, 0] or vi >= sizes[c, 1]:
-                        continue  # outside this image: not seen
-                    if _mask_at(masks, offsets, crop_sizes, c, ui, vi):
+                    xc2 = tx[c, i, 2] + ty[c, j, 2] + tz[c, k, 2]
+                    t = _centre_test(xc0, xc1, xc2, intr, dist, has_dist, masks, offsets, crop_sizes, sizes, c)
+                    if t == _HIT:
                         hits += 1
-                    else:
+                    elif t == _MISS:
                         misses += 1
                         if misses > allowed_misses:
                             break
@@ -641,22 +649,13 @@ def _carve_blocks(
                                     t = _footprint_test(
                                         xc0, xc1, xc2, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, radius, c
                                     )
-                                    if t == _HIT:
-                                        vh += 1
-                                        continue
-                                    if t == _UNSEEN:
-                                        continue
                                 else:
-                                    if xc2 <= 0:
-                                        continue
-                                    u, v = _pixel(xc0, xc1, xc2, intr, dist, has_dist, c)
-                                    ui = int(np.floor(u + 0.5))
-                                    vi = int(np.floor(v + 0.5))
-                                    if ui < 0 or vi < 0 or ui >= sizes[c, 0] or vi >= sizes[c, 1]:
-                                        continue
-                                    if _mask_at(masks, offsets, crop_sizes, c, ui, vi):
-                                        vh += 1
-                                        continue
+                                    t = _centre_test(xc0, xc1, xc2, intr, dist, has_dist, masks, offsets, crop_sizes, sizes, c)
+                                if t == _HIT:
+                                    vh += 1
+                                    continue
+                                if t == _UNSEEN:
+                                    continue
                                 vm += 1
                                 if vm > allowed_misses:
                                     break
