@@ -257,34 +257,35 @@ def register(
         return Registration(kp, "the skeleton is empty")
     surf = surface_voxels(hull.occupancy)
     surf_tree = cKDTree(surf, balanced_tree=False, compact_nodes=False)  # 2x faster to build; as fast to query
-    radius = surf_tree.query(sg.points, k=1)[0]
+    cues = _HullCues(surf, surf_tree, surf_tree.query(sg.points, k=1)[0], voxel_indices(hull.occupancy[::2, ::2, ::2]) * 2)
 
     def fresh() -> SkeletonGraph:  # rules 1-3 change the graph; nx's copy has its own attribute dicts
         return SkeletonGraph(sg.points, sg.neighbours, sg.graph.copy())
 
     cuts = LoopCuts(params.loop_limb_voxels * scale)
-    reg = _register(fresh(), hull, up, params, scale, surf, surf_tree, radius, cuts)
+    reg = _register(fresh(), hull, up, params, scale, cues, cuts)
     if cuts.long_cuts and reg.ends.get("head") is not None:
         anchor = reg.graph.graph.nodes[reg.ends["head"]]["pos"]
-        reg = _register(sg, hull, up, params, scale, surf, surf_tree, radius, LoopCuts(cuts.long_length, anchor))
+        reg = _register(sg, hull, up, params, scale, cues, LoopCuts(cuts.long_length, anchor))
         reg.notes.append(f"{cuts.long_cuts} long loop branch(es) kept from their end nearer the head")
     return reg
 
 
+@dataclass(frozen=True)
+class _HullCues:
+    """What both registration passes read from the hull, computed once per frame."""
+
+    surf: np.ndarray  # the hull's surface voxels (N, 3)
+    surf_tree: cKDTree  # over ``surf``
+    radius: np.ndarray  # per skeleton voxel, the distance to the hull's surface (voxels)
+    sub: np.ndarray  # the hull's voxels, every second one along each axis, for centroids
+
+
 def _register(
-    sg: SkeletonGraph,
-    hull: Volume,
-    up: np.ndarray,
-    params: RegistrationParams,
-    scale: float,
-    surf: np.ndarray,
-    surf_tree: cKDTree,
-    radius: np.ndarray,
-    cuts: LoopCuts,
+    sg: SkeletonGraph, hull: Volume, up: np.ndarray, params: RegistrationParams, scale: float, cues: _HullCues, cuts: LoopCuts
 ) -> Registration:
-    """One registration pass (see :func:`register`) on a freshly built skeleton graph, which it cleans
-    in place; ``surf``: the hull's surface voxels, in ``surf_tree``; ``radius``: the hull's radius at
-    each skeleton voxel."""
+    """One registration pass (see :func:`register`) on a freshly built skeleton graph, which it cleans in place."""
+    surf, surf_tree, radius, sub = cues.surf, cues.surf_tree, cues.radius, cues.sub
     kp = np.full((len(KEYPOINT_NAMES), 4), np.nan)
     kp[:, 3] = 0.0
     counts = simplify(sg, prune_length=params.prune_voxels * scale, merge_length=params.merge_voxels * scale, radius=radius, cuts=cuts)
@@ -302,7 +303,6 @@ def _register(
     # other, whatever the pose, whereas "highest end point" fails with the hands overhead.
     pts_of = {n: sg.points[g.nodes[n]["voxels"][0]].astype(float) for n in ends}
     stature0 = max(tree.dist(a, b) for a in ends for b in ends) / 1.15  # rough: longest path ~ 1.15 H
-    sub = voxel_indices(hull.occupancy[::2, ::2, ::2]) * 2  # hull voxels, subsampled, for centroids
     body_centre = sub.mean(axis=0)
     extremities = [n for n in ends if np.linalg.norm(pts_of[n] - body_centre) > 0.2 * stature0] or ends
     heights = {n: pts_of[n] @ up for n in extremities}
