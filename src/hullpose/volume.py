@@ -13,13 +13,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 from scipy.optimize import linprog
 from scipy.spatial import HalfspaceIntersection, QhullError
 
 from hullpose.cameras import CameraGroup
 from hullpose.errors import ReconstructionError
+from hullpose.silhouettes import Rect, bounding_rect
 
 DEFAULT_GRID_HEIGHT = 256
 
@@ -120,12 +120,12 @@ class Volume:
 
 
 # --- bounding box by frustum intersection -------------------------------------------------------------------
-def silhouette_rect(mask: np.ndarray, rect: tuple[int, int, int, int] | None = None) -> tuple[float, float, float, float] | None:
+def silhouette_rect(mask: np.ndarray, rect: Rect | None = None) -> tuple[float, float, float, float] | None:
     """Bounding rectangle ``(u0, v0, u1, v1)`` of a silhouette, widened by half a pixel; None if empty.
 
-    ``rect``: its ``cv2.boundingRect`` (x, y, w, h), if known already.
+    ``rect``: its :func:`hullpose.silhouettes.bounding_rect`, if known already.
     """
-    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask, dtype=bool).view(np.uint8)) if rect is None else rect
+    x, y, w, h = bounding_rect(mask) if rect is None else rect
     if w == 0 or h == 0:
         return None
     return (x - 0.5, y - 0.5, x + w - 0.5, y + h - 0.5)
@@ -141,7 +141,7 @@ class BoxResult:
     notes: list[str]
 
 
-def bounding_box(cameras: CameraGroup, masks: list[np.ndarray], *, margin: float = 0.0, rects: list | None = None) -> BoxResult:
+def bounding_box(cameras: CameraGroup, masks: list[np.ndarray], *, margin: float = 0.0, rects: list[Rect] | None = None) -> BoxResult:
     """Axis-aligned box of the intersection of the silhouettes' bounding-rectangle frusta.
 
     A camera whose silhouette is empty is left out (and said so in ``notes``); a side of a rectangle that
