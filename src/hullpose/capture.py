@@ -64,19 +64,15 @@ def _find_file(folder: Path, stem: str, suffixes: tuple[str, ...]) -> Path | Non
 # returns a Mat that OpenCV allocated, which the binding then copies into a new numpy array, and the fresh
 # buffers page-fault every time (~900 minor faults per 1600x1200 mask). Measured on the shared captures:
 # 4.3 -> 2.1 ms per PNG mask, 10 -> 4.2 ms per JPEG frame; the same pixels, and None for an unreadable file.
-_IMREAD_INTO = True
 #: Decoding straight to RGB (OpenCV >= 4.11) gives the same pixels as BGR + cvtColor, without the extra pass.
 _IMREAD_RGB = getattr(cv2, "IMREAD_COLOR_RGB", None)
 
 
 def _imread(path: str, flags: int) -> np.ndarray | None:
-    global _IMREAD_INTO
-    if _IMREAD_INTO:
-        try:
-            return cv2.imread(path, None, flags)
-        except (TypeError, cv2.error):  # an OpenCV without that overload: the plain call from now on
-            _IMREAD_INTO = False
-    return cv2.imread(path, flags)
+    try:
+        return cv2.imread(path, None, flags)
+    except (TypeError, cv2.error):  # an OpenCV without that overload (or a decoder that refuses it)
+        return cv2.imread(path, flags)
 
 
 def read_image(path: Path, *, grey: bool = False) -> np.ndarray:
