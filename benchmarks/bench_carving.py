@@ -7,10 +7,10 @@ On the shared captures (``../shared/data``: the 8-camera ``walk``, ``jumping_jac
 
 Columns
 -------
-bbox ms        :func:`hullpose.volume.bounding_box` (silhouette rectangles, frustum polytope by one LP + qhull)
-carve ms 1T    :func:`hullpose.carving.carve` on the grid ``visual_hull`` chose, numba limited to 1 thread
+bbox ms        :func:`hullpose.hull.volume.bounding_box` (silhouette rectangles, frustum polytope by one LP + qhull)
+carve ms 1T    :func:`hullpose.hull.carving.carve` on the grid ``visual_hull`` chose, numba limited to 1 thread
 carve ms NT    the same with all numba threads (``numba.config.NUMBA_NUM_THREADS``)
-hull ms NT     :func:`hullpose.carving.visual_hull` end to end (box, grid, mask preparation, carving), all threads
+hull ms NT     :func:`hullpose.hull.carving.visual_hull` end to end (box, grid, mask preparation, carving), all threads
 
 A warm-up run per capture keeps numba compilation / cache loading out of the times. ``--conservative``
 times the conservative (footprint) test instead of the centre test.
@@ -32,10 +32,10 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from hullpose.capture import open_capture
-from hullpose.carving import carve, visual_hull
-from hullpose.silhouettes import binarize_mask
-from hullpose.volume import bounding_box
+from hullpose.io.capture import open_capture
+from hullpose.hull.carving import carve, visual_hull
+from hullpose.hull.silhouettes import binarize_mask
+from hullpose.hull.volume import bounding_box
 
 CAPTURES = ("walk", "jumping_jacks", "squat", "kick", "dance_noisy", "walk_left_6cam_distorted", "run_4cam")
 GRID_HEIGHTS = (128, 256, 384)

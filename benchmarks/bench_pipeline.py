@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hullpose.capture import open_capture
+from hullpose.io.capture import open_capture
 from hullpose.evaluation import evaluate_arrays
-from hullpose.keypoints import KEYPOINT_NAMES, read_keypoints
+from hullpose.io.keypoints import KEYPOINT_NAMES, read_keypoints
 from hullpose.pipeline import PipelineOptions, Reconstructor
-from hullpose.silhouettes import RaggedParams
+from hullpose.hull.silhouettes import RaggedParams
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 STAGES = ("silhouettes", "hull", "thinning", "registration", "total")

@@ -1,9 +1,9 @@
 """Ragged-mask detection and closing on the shared captures' given masks.
 
 For every capture in ``../shared/data`` with masks, on every ``--step``-th frame, it prints the boundary
-roughness of each camera's mask (:func:`hullpose.silhouettes.boundary_roughness`, after the pipeline's
+roughness of each camera's mask (:func:`hullpose.hull.silhouettes.boundary_roughness`, after the pipeline's
 small-hole filling), the share of masks judged ragged (above ``RaggedParams().roughness``), the closing
-radii :func:`hullpose.silhouettes.close_ragged` chose, and its time per frame (median ms, the cameras on
+radii :func:`hullpose.hull.silhouettes.close_ragged` chose, and its time per frame (median ms, the cameras on
 the pipeline's worker threads). The threshold sits between the clean captures' largest roughness and the
 noisy capture's smallest; this table is what it was chosen from.
 
@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hullpose.capture import open_capture
+from hullpose.io.capture import open_capture
 from hullpose.pipeline import Reconstructor
-from hullpose.silhouettes import RaggedParams, bounding_rect, boundary_roughness, close_ragged, fill_small_holes
+from hullpose.hull.silhouettes import RaggedParams, bounding_rect, boundary_roughness, close_ragged, fill_small_holes
 
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 

@@ -2,7 +2,7 @@
 
 ``raise_hands_rgb`` (JPEG frames) and ``wave_video`` (mp4) in ``../shared/data`` have RGB frames, a clean plate per
 camera and the exact masks. For every camera and frame (``--frames`` per capture, spread evenly) it runs
-:func:`hullpose.silhouettes.subtract_background` with the default :class:`~hullpose.silhouettes.SubtractionParams`
+:func:`hullpose.hull.silhouettes.subtract_background` with the default :class:`~hullpose.hull.silhouettes.SubtractionParams`
 and reports the IoU with the mask (mean and worst per camera, then overall) and the time per image (median, ms;
 image decoding excluded; a warm-up call keeps numba compilation out).
 
@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hullpose.capture import open_capture
-from hullpose.silhouettes import SubtractionParams, iou, subtract_background
+from hullpose.io.capture import open_capture
+from hullpose.hull.silhouettes import SubtractionParams, iou, subtract_background
 
 CAPTURES = ("raise_hands_rgb", "wave_video")
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"

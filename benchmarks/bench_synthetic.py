@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from hullpose import synthetic
-from hullpose.capture import open_capture
+from hullpose.io.capture import open_capture
 from hullpose.evaluation import evaluate_arrays
-from hullpose.keypoints import read_keypoints
+from hullpose.io.keypoints import read_keypoints
 from hullpose.pipeline import PipelineOptions, Reconstructor
 
 #: (cameras, image size, grid height): small images keep the rendering quick; the grid suits them.

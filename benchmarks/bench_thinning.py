@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hullpose.thinning import count_neighbours, thin
+from hullpose.skeleton.thinning import count_neighbours, thin
 
 CAPTURES = ("walk", "jumping_jacks", "squat", "kick")
 SHARED_DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"

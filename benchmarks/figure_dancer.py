@@ -15,9 +15,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from hullpose.capture import open_capture
-from hullpose.exports import draw_keypoints
-from hullpose.keypoints import KEYPOINT_NAMES
+from hullpose.io.capture import open_capture
+from hullpose.io.overlay import draw_keypoints
+from hullpose.io.keypoints import KEYPOINT_NAMES
 from hullpose.pipeline import Reconstructor
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"

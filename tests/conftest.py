@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from hullpose import synthetic as syn
-from hullpose.cameras import Camera, CameraGroup, look_at
+from hullpose.io.cameras import Camera, CameraGroup, look_at
 
 #: The session capture: 4 ring cameras, 3 frames of the walk, 160x120 RGB + masks + clean plates.
 CAPTURE_CAMERAS = 4

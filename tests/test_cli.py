@@ -13,8 +13,8 @@ import pytest
 
 from hullpose import cli
 from hullpose.cli import EXIT_FRAMES_FAILED, EXIT_OK, EXIT_STAGE_MISSING, EXIT_USAGE, exit_code, main
-from hullpose.exports import write_obj, write_ply_mesh, write_ply_points
-from hullpose.keypoints import KEYPOINT_NAMES
+from hullpose.io.meshes import write_obj, write_ply_mesh, write_ply_points
+from hullpose.io.keypoints import KEYPOINT_NAMES
 from hullpose.pipeline import FrameResult
 
 GRID = ["--grid-height", "64"]
@@ -187,7 +187,7 @@ def test_hull_writes_a_ply_mesh(capture, tmp_path):
 
 
 def test_hull_obj_and_npz(capture, tmp_path):
-    from hullpose.volume import Volume
+    from hullpose.hull.volume import Volume
 
     assert main(["hull", str(capture), "--frame", "0", "-o", str(tmp_path / "h.obj"), *GRID]) == EXIT_OK
     lines = (tmp_path / "h.obj").read_text().splitlines()
@@ -212,7 +212,7 @@ def test_skeleton_writes_points(capture, tmp_path):
 
 # --- run ------------------------------------------------------------------------------------------------------------
 def _expected_codes() -> set[int]:  # 3 until the registration stage exists
-    if cli._stage_module_exists("hullpose.registration"):
+    if cli._stage_module_exists("hullpose.body.registration"):
         return {EXIT_OK, EXIT_FRAMES_FAILED}
     return {EXIT_STAGE_MISSING}
 
@@ -263,7 +263,7 @@ def test_exit_codes():
     ok = FrameResult(0, "ok", stage="done")
     partial = FrameResult(1, "partial", stage="done")
     bad = FrameResult(2, "failed", "the visual hull is empty", "hull")
-    missing = FrameResult(3, "failed", "stage 'registration' is not implemented yet (hullpose.registration)", "registration", missing_stage="registration")
+    missing = FrameResult(3, "failed", "stage 'registration' is not implemented yet (hullpose.body.registration)", "registration", missing_stage="registration")
     assert exit_code([ok, partial]) == EXIT_OK
     assert exit_code([ok, bad]) == EXIT_FRAMES_FAILED
     assert exit_code([bad]) == EXIT_FRAMES_FAILED

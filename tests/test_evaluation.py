@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hullpose.evaluation import evaluate_arrays, evaluate_files
-from hullpose.keypoints import INDEX, KEYPOINT_NAMES, MIRROR, read_keypoints, write_keypoints
+from hullpose.io.keypoints import INDEX, KEYPOINT_NAMES, MIRROR, read_keypoints, write_keypoints
 
 
 def _gt(frames=2):

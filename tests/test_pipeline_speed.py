@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 
 from hullpose import synthetic as syn
-from hullpose import volume
-from hullpose.capture import open_capture
-from hullpose.cameras import Camera, CameraGroup, look_at
-from hullpose.carving import visual_hull
+from hullpose.hull import volume
+from hullpose.io.capture import open_capture
+from hullpose.io.cameras import Camera, CameraGroup, look_at
+from hullpose.hull.carving import visual_hull
 from hullpose.errors import CaptureError, ReconstructionError
 from hullpose.pipeline import PipelineOptions, Reconstructor
-from hullpose.silhouettes import (
+from hullpose.hull.silhouettes import (
     _disk,
     binarize_mask,
     clean_silhouette,
@@ -101,7 +101,7 @@ def test_clean_silhouette_matches_whole_image_hole_filling(seed, monkeypatch):
     rng = np.random.default_rng(100 + seed)
     fg = _random_mask(rng, (60, 80))
     got = clean_silhouette(fg)
-    import hullpose.silhouettes as sil
+    import hullpose.hull.silhouettes as sil
 
     monkeypatch.setattr(sil, "fill_small_holes", fill_small_holes_reference)
     np.testing.assert_array_equal(got, sil.clean_silhouette(fg))

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hullpose.capture import open_capture
-from hullpose.keypoints import INDEX, read_keypoints
+from hullpose.io.capture import open_capture
+from hullpose.io.keypoints import INDEX, read_keypoints
 from hullpose.pipeline import Reconstructor
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from hullpose.capture import open_capture
-from hullpose.carving import visual_hull
-from hullpose.silhouettes import iou, subtract_background
+from hullpose.io.capture import open_capture
+from hullpose.hull.carving import visual_hull
+from hullpose.hull.silhouettes import iou, subtract_background
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 

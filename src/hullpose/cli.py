@@ -25,12 +25,12 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table, box
 
 import hullpose
-from hullpose.capture import Capture, open_capture
+from hullpose.io.capture import Capture, open_capture
 from hullpose.errors import HullposeError, ReconstructionError
 from hullpose.pipeline import SILHOUETTE_SOURCES, FrameResult, PipelineOptions, Reconstructor, parse_frames, run_capture
 from hullpose.synthetic import MOTIONS, write_capture
-from hullpose.thinning import METHODS as THINNING_METHODS
-from hullpose.volume import DEFAULT_GRID_HEIGHT
+from hullpose.skeleton.thinning import METHODS as THINNING_METHODS
+from hullpose.hull.volume import DEFAULT_GRID_HEIGHT
 
 EXIT_OK = 0
 EXIT_FRAMES_FAILED = 1
@@ -40,10 +40,10 @@ EXIT_INTERRUPTED = 130
 
 #: The per-frame stages in pipeline order and the module each lives in (tracking runs over frames).
 STAGES: tuple[tuple[str, str], ...] = (
-    ("silhouettes", "hullpose.silhouettes"),
-    ("hull", "hullpose.carving"),
-    ("thinning", "hullpose.thinning"),
-    ("registration", "hullpose.registration"),
+    ("silhouettes", "hullpose.hull.silhouettes"),
+    ("hull", "hullpose.hull.carving"),
+    ("thinning", "hullpose.skeleton.thinning"),
+    ("registration", "hullpose.body.registration"),
     ("tracking", "hullpose.tracking"),
 )
 
@@ -75,7 +75,7 @@ def _signature_defaults(func: Callable) -> dict:
 PIPELINE_DEFAULTS = _dataclass_defaults(PipelineOptions)
 OPEN_DEFAULTS = _signature_defaults(open_capture)
 SYNTH_DEFAULTS = _signature_defaults(write_capture)
-UP_AXES = tuple(sign + axis for axis in "zyx" for sign in "+-")  # the names hullpose.cameras.up_vector accepts
+UP_AXES = tuple(sign + axis for axis in "zyx" for sign in "+-")  # the names hullpose.io.cameras.up_vector accepts
 
 
 # --- small helpers ------------------------------------------------------------------------------------------
@@ -282,7 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
     h = add(
         "hull", "write the visual hull of one frame as a mesh or a voxel volume",
         "Carve the visual hull of one frame; .ply/.obj get its marching-cubes surface (world units), "
-        ".npz the voxel volume (hullpose.volume.Volume.load reads it).",
+        ".npz the voxel volume (hullpose.hull.volume.Volume.load reads it).",
     )  # fmt: skip
     _add_capture_options(h)
     h.add_argument("--frame", type=int, required=True, metavar="N", help="frame index")
@@ -517,7 +517,7 @@ def _check_suffix(path: Path, allowed: tuple[str, ...]) -> str:
 
 
 def cmd_hull(args, console: Console) -> int:
-    from hullpose.exports import write_obj, write_ply_mesh
+    from hullpose.io.meshes import write_obj, write_ply_mesh
 
     suffix = _check_suffix(args.out, (".ply", ".obj", ".npz"))
     _, hull, _ = _frame_volumes(args, skeleton=False)
@@ -534,7 +534,7 @@ def cmd_hull(args, console: Console) -> int:
 
 
 def cmd_skeleton(args, console: Console) -> int:
-    from hullpose.exports import write_ply_points
+    from hullpose.io.meshes import write_ply_points
 
     suffix = _check_suffix(args.out, (".ply", ".npz"))
     _, hull, skel = _frame_volumes(args, skeleton=True)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from hullpose.errors import HullposeError
-from hullpose.keypoints import KEYPOINT_NAMES, MIRROR, read_keypoints
+from hullpose.io.keypoints import KEYPOINT_NAMES, MIRROR, read_keypoints
 
 _TO_MM = {"m": 1000.0, "cm": 10.0, "mm": 1.0}
 

@@ -17,11 +17,11 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from hullpose.anchors import top_peaks
-from hullpose.capture import Capture, open_capture
-from hullpose.carving import visual_hull
+from hullpose.skeleton.anchors import top_peaks
+from hullpose.io.capture import Capture, open_capture
+from hullpose.hull.carving import visual_hull
 from hullpose.errors import CaptureError, HullposeError
-from hullpose.silhouettes import (
+from hullpose.hull.silhouettes import (
     AdaptiveBackground,
     RaggedParams,
     SubtractionParams,
@@ -30,7 +30,7 @@ from hullpose.silhouettes import (
     fill_small_holes,
     subtract_background,
 )
-from hullpose.volume import DEFAULT_GRID_HEIGHT, Volume
+from hullpose.hull.volume import DEFAULT_GRID_HEIGHT, Volume
 
 SILHOUETTE_SOURCES = ("auto", "mask", "subtract", "adaptive")
 
@@ -52,7 +52,7 @@ class PipelineOptions:
     mask_hole_fraction: float = 0.001
     #: Ragged silhouettes (noisy segmentation along the whole outline) are closed at their notches' scale.
     ragged: RaggedParams = field(default_factory=RaggedParams)
-    #: Thinning algorithm (see :func:`hullpose.thinning.thin`).
+    #: Thinning algorithm (see :func:`hullpose.skeleton.thinning.thin`).
     thinning: str = "2-subiteration"
     #: Pin the tops of the hull's upward peaks during thinning, so the head always keeps a branch.
     anchor_peaks: bool = True
@@ -149,7 +149,7 @@ class Reconstructor:
 
     def silhouettes_and_closing(self, frame: int) -> tuple[list[np.ndarray], list[int], list[tuple]]:
         """The silhouettes, the radius (pixels) each was closed with for being ragged (0: not ragged), and
-        their bounding rectangles (computed once: see :func:`hullpose.silhouettes.bounding_rect`)."""
+        their bounding rectangles (computed once: see :func:`hullpose.hull.silhouettes.bounding_rect`)."""
         cap = self.capture
         if self.source == "mask":
             frac = self.options.mask_hole_fraction
@@ -198,7 +198,7 @@ class Reconstructor:
         )
 
     def skeleton(self, volume: Volume) -> Volume:
-        from hullpose.thinning import thin
+        from hullpose.skeleton.thinning import thin
 
         anchors = top_peaks(volume.occupancy, self.capture.cameras.up_vector) if self.options.anchor_peaks else None
         return volume.with_occupancy(thin(volume.occupancy, method=self.options.thinning, fixed=anchors), kind="skeleton")
@@ -224,7 +224,7 @@ class Reconstructor:
             skel = self.skeleton(hull)
             res.timings["thinning"] = time.perf_counter() - t
             stage = "registration"
-            from hullpose.registration import register  # lands with the registration issue
+            from hullpose.body.registration import register  # lands with the registration issue
 
             t = time.perf_counter()
             reg = register(skel, hull, up=self.capture.cameras.up_vector)
@@ -285,7 +285,7 @@ def run_capture(
     on_frame: Callable[[FrameResult], None] | None = None,
 ) -> list[FrameResult]:
     """Reconstruct frames of a capture into ``out_dir``: ``keypoints3d.json`` and the per-frame ``log.jsonl``."""
-    from hullpose.keypoints import KEYPOINT_NAMES, write_keypoints
+    from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

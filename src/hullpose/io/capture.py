@@ -1,6 +1,6 @@
 """Capture folders: calibration plus per-camera masks, images, videos and clean plates, streamed frame by frame.
 
-Layout (any calibration format of :mod:`hullpose.calibration`)::
+Layout (any calibration format of :mod:`hullpose.io.calibration`)::
 
     CAPTURE/
       intri.yml + extri.yml | calibration.toml | calibration/<cam>.txt|yml
@@ -23,8 +23,8 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from hullpose.calibration import load_calibration
-from hullpose.cameras import CameraGroup
+from hullpose.io.calibration import load_calibration
+from hullpose.io.cameras import CameraGroup
 from hullpose.errors import CaptureError
 
 MASK_SUFFIXES = (".png", ".pbm", ".pgm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")

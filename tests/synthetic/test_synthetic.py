@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
-from hullpose import keypoints as kpmod
+from hullpose.io import keypoints as kpmod
 from hullpose import synthetic as syn
-from hullpose.calibration import load_calibration
+from hullpose.io.calibration import load_calibration
 
 IDX = {n: i for i, n in enumerate(syn.KEYPOINT_NAMES)}
 SIZE = (320, 240)
@@ -354,7 +354,7 @@ def test_write_capture_layout(tmp_path):
         plate = cv2.imread(str(out / "background" / f"{cam.name}.png"))
         assert plate.shape == (150, 200, 3)
 
-    from hullpose.capture import open_capture
+    from hullpose.io.capture import open_capture
 
     cap = open_capture(out)
     assert cap.frames == [0, 1, 2] and cap.has_images and cap.has_backgrounds

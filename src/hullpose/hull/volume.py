@@ -17,9 +17,9 @@ import numpy as np
 from scipy.optimize import linprog
 from scipy.spatial import HalfspaceIntersection, QhullError
 
-from hullpose.cameras import CameraGroup
+from hullpose.io.cameras import CameraGroup
 from hullpose.errors import ReconstructionError
-from hullpose.silhouettes import Rect, bounding_rect
+from hullpose.hull.silhouettes import Rect, bounding_rect
 
 DEFAULT_GRID_HEIGHT = 256
 
@@ -123,7 +123,7 @@ class Volume:
 def silhouette_rect(mask: np.ndarray, rect: Rect | None = None) -> tuple[float, float, float, float] | None:
     """Bounding rectangle ``(u0, v0, u1, v1)`` of a silhouette, widened by half a pixel; None if empty.
 
-    ``rect``: its :func:`hullpose.silhouettes.bounding_rect`, if known already.
+    ``rect``: its :func:`hullpose.hull.silhouettes.bounding_rect`, if known already.
     """
     x, y, w, h = bounding_rect(mask) if rect is None else rect
     if w == 0 or h == 0:

@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 import scipy.linalg
 
-from hullpose.cameras import Camera, CameraGroup
+from hullpose.io.cameras import Camera, CameraGroup
 from hullpose.errors import CalibrationError, HullposeError
 
 if sys.version_info >= (3, 11):

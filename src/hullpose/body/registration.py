@@ -1,6 +1,6 @@
 """Model registration: the cleaned skeleton graph to the 18-keypoint human model.
 
-Rules 4-6 of the reference method (section 3.2), after rules 1-3 (:mod:`hullpose.simplify`):
+Rules 4-6 of the reference method (section 3.2), after rules 1-3 (:mod:`hullpose.skeleton.simplify`):
 
 4. the head is the end point whose surrounding hull fits a sphere best (of a head's size, near the top);
 5. the feet are the two end points farthest from the head along the graph (of those, the pair whose
@@ -35,10 +35,10 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 
-from hullpose.graph import SkeletonGraph, build_graph, voxel_indices
-from hullpose.keypoints import INDEX, KEYPOINT_NAMES, MIRROR
-from hullpose.simplify import LoopCuts, oriented_path, simplify
-from hullpose.volume import Volume
+from hullpose.skeleton.graph import SkeletonGraph, build_graph, voxel_indices
+from hullpose.io.keypoints import INDEX, KEYPOINT_NAMES, MIRROR
+from hullpose.skeleton.simplify import LoopCuts, oriented_path, simplify
+from hullpose.hull.volume import Volume
 
 #: Segment lengths as fractions of stature (Drillis & Contini; Winter, table 4.1).
 UPPER_ARM = 0.186
@@ -717,7 +717,7 @@ def _near_root(limb: dict, reach: float | None) -> np.ndarray:
 
 def _keep_subtree(sg: SkeletonGraph, tree: "_Tree", ends: list) -> None:
     """Remove every branch that is not on a path between the chosen end points (then dissolve)."""
-    from hullpose.simplify import dissolve
+    from hullpose.skeleton.simplify import dissolve
 
     g = sg.graph
     keep_nodes: set = set()

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from hullpose import thin
-from hullpose.graph import build_graph, skeleton_components
-from hullpose.simplify import LoopCuts, break_loops, keep_largest_component, merge_close_junctions, normalise_orientation, prune_short_branches, simplify
+from hullpose.skeleton.graph import build_graph, skeleton_components
+from hullpose.skeleton.simplify import LoopCuts, break_loops, keep_largest_component, merge_close_junctions, normalise_orientation, prune_short_branches, simplify
 
 
 def _draw(shape, *segments):
@@ -205,7 +205,7 @@ def test_empty_skeleton_gives_empty_graph():
 def _merge_by_rescanning(sg, min_length: float) -> int:
     """Rule 2 as first written: rescan every edge for the shortest junction link after each merge
     (the same contraction; only the choice of the next link differs)."""
-    from hullpose.simplify import contract_link, dissolve
+    from hullpose.skeleton.simplify import contract_link, dissolve
 
     g = sg.graph
     merged = 0

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hullpose import synthetic as syn
-from hullpose.silhouettes import SubtractionParams, binarize_mask, clean_silhouette, iou, subtract_background
+from hullpose.hull.silhouettes import SubtractionParams, binarize_mask, clean_silhouette, iou, subtract_background
 
 SIZE = (640, 480)  # at 320x240 a limb is a few pixels wide and the 1 px boundary erosion alone costs ~10 IoU points
 
@@ -198,7 +198,7 @@ def test_clean_silhouette_of_nothing_is_empty():
 
 
 def test_close_gaps_seals_thin_cracks_but_keeps_real_gaps():
-    from hullpose.silhouettes import close_gaps
+    from hullpose.hull.silhouettes import close_gaps
 
     m = np.zeros((60, 80), bool)
     m[10:50, 10:30] = True
@@ -233,7 +233,7 @@ def smooth_masks():
 
 
 def test_boundary_roughness_tells_ragged_outlines_from_smooth_ones(smooth_masks):
-    from hullpose.silhouettes import RaggedParams, boundary_roughness
+    from hullpose.hull.silhouettes import RaggedParams, boundary_roughness
 
     limit = RaggedParams().roughness
     for i, m in enumerate(smooth_masks):
@@ -243,7 +243,7 @@ def test_boundary_roughness_tells_ragged_outlines_from_smooth_ones(smooth_masks)
 
 
 def test_notch_radii_are_the_notches_half_widths():
-    from hullpose.silhouettes import notch_radii
+    from hullpose.hull.silhouettes import notch_radii
 
     m = np.zeros((300, 400), bool)
     m[50:250, 50:350] = True
@@ -258,7 +258,7 @@ def test_notch_radii_are_the_notches_half_widths():
 
 
 def test_octagon_closing_is_near_a_disk_closing(smooth_masks):
-    from hullpose.silhouettes import _closed, _crop, _disk
+    from hullpose.hull.silhouettes import _closed, _crop, _disk
 
     for m in smooth_masks[:2]:
         crop = _crop(_ragged(m, seed=7), 15)
@@ -269,7 +269,7 @@ def test_octagon_closing_is_near_a_disk_closing(smooth_masks):
 
 
 def test_close_ragged_leaves_smooth_masks_alone(smooth_masks):
-    from hullpose.silhouettes import close_ragged
+    from hullpose.hull.silhouettes import close_ragged
 
     out, radii = close_ragged(smooth_masks)
     assert radii == [0] * len(smooth_masks)
@@ -279,7 +279,7 @@ def test_close_ragged_leaves_smooth_masks_alone(smooth_masks):
 def test_close_ragged_closes_the_bites_of_ragged_masks(smooth_masks):
     from concurrent.futures import ThreadPoolExecutor
 
-    from hullpose.silhouettes import RaggedParams, close_ragged
+    from hullpose.hull.silhouettes import RaggedParams, close_ragged
 
     bitten = [_ragged(m, seed=i, bulges=False) for i, m in enumerate(smooth_masks)]
     bitten[0] = smooth_masks[0]  # one clean camera among ragged ones stays untouched

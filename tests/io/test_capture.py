@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import CAPTURE_CAMERAS, CAPTURE_FRAMES, CAPTURE_SIZE
-from hullpose.capture import VideoReader, open_capture, read_image
+from hullpose.io.capture import VideoReader, open_capture, read_image
 from hullpose.errors import CaptureError
 
 W, H = CAPTURE_SIZE
@@ -131,8 +131,8 @@ def test_later_frame_of_the_wrong_size_raises_when_read(capture_copy):
 
 def test_size_is_filled_in_when_the_calibration_has_none(tmp_path, synthetic_capture):
     """A projection-matrix calibration has no image sizes: the first image supplies them."""
-    from hullpose.calibration import load_calibration, save_calibration
-    from hullpose.cameras import Camera, CameraGroup
+    from hullpose.io.calibration import load_calibration, save_calibration
+    from hullpose.io.cameras import Camera, CameraGroup
 
     _, group = load_calibration(synthetic_capture)
     root = tmp_path / "cap"

@@ -1,4 +1,4 @@
-"""Numba kernels for 3D thinning (private; see :mod:`hullpose.thinning` for the public API).
+"""Numba kernels for 3D thinning (private; see :mod:`hullpose.skeleton.thinning` for the public API).
 
 Conventions
 -----------
@@ -31,7 +31,7 @@ numba 0.68) on the cached walk_0 hull (215k voxels):
   smaller (symmetry-reduced) table would gain nothing;
 * a whole 2-subiteration thinning: 18.6 ms (flood fill) vs 11.8 ms (table), median of 12;
 * building the table: ~1 s (plus ~1 s of numba compilation the first time), so it is built once and cached
-  on disk (see :func:`hullpose.thinning.simple_table`); loading and checking it takes ~7 ms, once per process.
+  on disk (see :func:`hullpose.skeleton.thinning.simple_table`); loading and checking it takes ~7 ms, once per process.
 
 Speed of the thinning loop
 --------------------------

@@ -50,7 +50,7 @@ def write_ply_mesh(path: str | Path, verts, faces, *, binary: bool = True) -> Pa
     verts : (V, 3) array_like of float
         Vertex positions, written as float32.
     faces : (F, K) array_like of int
-        Vertex indices of each face (K = 3 for the meshes of :meth:`hullpose.volume.Volume.surface_mesh`).
+        Vertex indices of each face (K = 3 for the meshes of :meth:`hullpose.hull.volume.Volume.surface_mesh`).
     binary : bool
         Binary little-endian (compact, the default) or ASCII.
 
@@ -142,42 +142,3 @@ def write_obj(path: str | Path, verts, faces) -> Path:
         np.savetxt(fh, v, fmt="v %.7g %.7g %.7g")
         np.savetxt(fh, f + 1, fmt="f" + " %d" * f.shape[1])
     return path
-
-
-def draw_keypoints(image: np.ndarray, camera, keypoints: np.ndarray, *, radius: int = 4) -> np.ndarray:
-    """The 18-keypoint skeleton projected through ``camera`` and drawn onto a copy of an RGB image.
-
-    Bones of the person's left side are drawn in blue, right side in red, the trunk in green; keypoints
-    with confidence 0 are left out.
-
-    Parameters
-    ----------
-    image : (H, W, 3) ndarray of uint8
-        RGB image of that camera.
-    camera : hullpose.cameras.Camera
-    keypoints : (18, 4) ndarray
-        World x, y, z and confidence.
-    """
-    import cv2
-
-    from hullpose.keypoints import BONES, INDEX
-
-    out = np.ascontiguousarray(image.copy())
-    kp = np.asarray(keypoints, float)
-    found = kp[:, 3] > 0
-    uv = np.full((len(kp), 2), np.nan)
-    if found.any():
-        uv[found] = camera.project(kp[found, :3])
-    colours = {"left": (40, 120, 255), "right": (255, 60, 40), "": (40, 220, 60)}
-
-    def colour(name: str):
-        return colours["left"] if name.startswith("left_") else colours["right"] if name.startswith("right_") else colours[""]
-
-    for a, b in BONES:
-        pa, pb = uv[INDEX[a]], uv[INDEX[b]]
-        if np.all(np.isfinite(pa)) and np.all(np.isfinite(pb)):
-            cv2.line(out, tuple(int(round(v)) for v in pa), tuple(int(round(v)) for v in pb), colour(b), 2, cv2.LINE_AA)
-    for name, i in INDEX.items():
-        if np.all(np.isfinite(uv[i])):
-            cv2.circle(out, tuple(int(round(v)) for v in uv[i]), radius, colour(name), -1, cv2.LINE_AA)
-    return out

@@ -25,7 +25,7 @@ visits the marked points one by one and deletes each that is *still* simple and 
 sequential re-check makes every deletion topology-preserving on its own, so the result has the topology of the
 input, and passes repeat until one deletes nothing, so the result contains no deletable point. The marked points
 are visited in increasing order of their number of foreground neighbours, which leaves fewer spurious branches
-than scan order (measurements in :func:`hullpose._thinning_kernels.thin_codes`).
+than scan order (measurements in :func:`hullpose.skeleton._thinning_kernels.thin_codes`).
 
 ``"2-subiteration"``
     Passes of two subiterations, over the direction sets {U, N, E} and {D, S, W}: the refinement used by the
@@ -57,7 +57,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hullpose import _thinning_kernels as _k
+from hullpose.skeleton import _thinning_kernels as _k
 
 __all__ = ["METHODS", "thin", "is_simple", "count_neighbours", "simple_points", "simple_table", "cache_dir"]
 
@@ -167,7 +167,7 @@ def thin(volume, *, method: str = "2-subiteration", fixed=None) -> np.ndarray:
     (190k-450k voxels) take 10-35 ms, the largest (squat frame 15, 712k voxels) ~48 ms. Both methods cost
     about the same, and give the same result, bit for bit, as the first version of the kernel, which was
     5-8x slower (the 51 ms it lost to reference counting is explained in
-    :func:`hullpose._thinning_kernels.thin_codes`).
+    :func:`hullpose.skeleton._thinning_kernels.thin_codes`).
 
     The 2-subiteration scheme peels the diagonal directions unevenly: on thick, slightly tilted tubes it can
     leave short spurious branches (extra end points) that the 6-subiteration scheme does not; prune short

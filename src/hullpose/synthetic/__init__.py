@@ -1,7 +1,7 @@
 """Synthetic multi-camera captures of an articulated human, with exact silhouettes and ground truth.
 
 The body is a union of capsules and ellipsoids on the 18-keypoint kinematic skeleton of
-:mod:`hullpose.keypoints`, with adult proportions scaled to a height (after Winter's anthropometric
+:mod:`hullpose.io.keypoints`, with adult proportions scaled to a height (after Winter's anthropometric
 segment ratios). It is posed by named joint angles or by the built-in motions ``stand``, ``walk``,
 ``raise_arms`` and ``squat``, seen by calibrated cameras on a ring, and rendered exactly: a mask pixel is
 on iff the ray through the pixel centre (lens distortion included) hits the body. RGB frames shade the
@@ -48,10 +48,10 @@ import cv2
 import numpy as np
 from numba import njit
 
-from hullpose.calibration import write_easymocap
-from hullpose.cameras import Camera, distort_normalized
-from hullpose.cameras import look_at as _look_at
-from hullpose.keypoints import BONES, KEYPOINT_NAMES
+from hullpose.io.calibration import write_easymocap
+from hullpose.io.cameras import Camera, distort_normalized
+from hullpose.io.cameras import look_at as _look_at
+from hullpose.io.keypoints import BONES, KEYPOINT_NAMES
 
 __all__ = [
     "KEYPOINT_NAMES",
@@ -723,7 +723,7 @@ def _undistort_kernel(xd, yd, d, out):
 
 
 def _undistort_normalized(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Invert :func:`hullpose.cameras.distort_normalized` on normalised coordinates.
+    """Invert :func:`hullpose.io.cameras.distort_normalized` on normalised coordinates.
 
     Exactly consistent with :meth:`Camera.project` (whatever the OpenCV version); where the distortion
     model folds over (no inverse found) the result is NaN.
@@ -1150,7 +1150,7 @@ def write_capture(
     jpeg_quality: int = 95,
     check_view: bool = True,
 ) -> Path:
-    """Write a synthetic capture folder that :mod:`hullpose.capture` reads.
+    """Write a synthetic capture folder that :mod:`hullpose.io.capture` reads.
 
     Layout::
 

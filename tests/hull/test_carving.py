@@ -7,12 +7,12 @@ import cv2
 import numpy as np
 import pytest
 
-from hullpose import carving
+from hullpose.hull import carving
 from hullpose import synthetic as syn
-from hullpose.cameras import Camera, CameraGroup, look_at
-from hullpose.carving import carve, visual_hull
+from hullpose.io.cameras import Camera, CameraGroup, look_at
+from hullpose.hull.carving import carve, visual_hull
 from hullpose.errors import ReconstructionError
-from hullpose.volume import bounding_box, grid_for_box
+from hullpose.hull.volume import bounding_box, grid_for_box
 
 CENTRE = np.array([0.1, -0.05, 1.0])
 RADIUS = 0.3
@@ -216,7 +216,7 @@ def test_min_views_survives_an_emptied_silhouette(body_scene):
     others = CameraGroup([c for i, c in enumerate(group) if i != 2])
     np.testing.assert_array_equal(got, carve(others, [m for i, m in enumerate(masks) if i != 2], origin, voxel, shape))
     assert (got >= good).all()
-    from hullpose.volume import Volume
+    from hullpose.hull.volume import Volume
 
     assert Volume(got, origin, voxel).contains(keypoints).all()
 
@@ -225,7 +225,7 @@ def test_min_views_survives_a_holed_silhouette(body_scene):
     group, pose, masks, keypoints = body_scene
     box = bounding_box(group, masks)
     origin, voxel, shape = grid_for_box(box.lo, box.hi, 96)
-    from hullpose.volume import Volume
+    from hullpose.hull.volume import Volume
 
     # punch a hole through camera 0's silhouette around the projected pelvis and chest
     bad = [m.copy() for m in masks]
@@ -306,7 +306,7 @@ def test_distorted_ring_carves_the_same_body(k1):
         occ[d] = carve(CameraGroup(cams), syn.render_masks(cams, pose), origin, voxel, shape)
     assert occ[k1].sum() == pytest.approx(occ[None].sum(), rel=0.02)
     assert _iou(occ[k1], occ[None]) >= 0.95
-    from hullpose.volume import Volume
+    from hullpose.hull.volume import Volume
 
     assert Volume(occ[k1], origin, voxel).contains(syn.pose_keypoints(pose)).all()
 
@@ -377,7 +377,7 @@ def test_visual_hull_does_not_reclose_masks_closed_wider(body_scene):
     """``closed_px``: a mask closed with a disk at least as wide as the hull's own closing is carved as it is
     (closing it again changes next to nothing: digital disks are not exactly nested); narrower ones are
     still closed."""
-    from hullpose.silhouettes import close_gaps
+    from hullpose.hull.silhouettes import close_gaps
 
     group, _, masks, _ = body_scene
     cracked = [m.copy() for m in masks]
@@ -396,7 +396,7 @@ def test_visual_hull_does_not_reclose_masks_closed_wider(body_scene):
 
 
 def test_visual_hull_with_known_rectangles_equals_without(body_scene):
-    from hullpose.silhouettes import bounding_rect
+    from hullpose.hull.silhouettes import bounding_rect
 
     group, _, masks, _ = body_scene
     rects = [bounding_rect(m) for m in masks]

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hullpose.cameras import Camera, CameraGroup, check_rotation, look_at, up_vector
+from hullpose.io.cameras import Camera, CameraGroup, check_rotation, look_at, up_vector
 from hullpose.errors import CalibrationError
 
 DIST5 = [-0.21, 0.07, 0.0013, -0.0021, -0.012]

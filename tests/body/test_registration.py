@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from hullpose import synthetic
-from hullpose.capture import open_capture
+from hullpose.io.capture import open_capture
 from hullpose.evaluation import evaluate_arrays
-from hullpose.keypoints import INDEX, KEYPOINT_NAMES, read_keypoints
+from hullpose.io.keypoints import INDEX, KEYPOINT_NAMES, read_keypoints
 from hullpose.pipeline import PipelineOptions, Reconstructor
-from hullpose.registration import _sphere_fit, register, surface_voxels
-from hullpose.volume import Volume
+from hullpose.body.registration import _sphere_fit, register, surface_voxels
+from hullpose.hull.volume import Volume
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def test_left_and_right_are_the_persons_own(raise_arms):
 def test_hips_are_a_rigid_pelvis_across_the_trunk(raise_arms):
     """The hip-joint centres are 2 x HIP_HALF_SEPARATION of the estimated stature apart, perpendicular to
     the trunk (shoulders' midpoint to hips' midpoint)."""
-    from hullpose.registration import HIP_HALF_SEPARATION
+    from hullpose.body.registration import HIP_HALF_SEPARATION
 
     results, _ = raise_arms
     for r in results:
@@ -68,7 +68,7 @@ def test_hips_are_a_rigid_pelvis_across_the_trunk(raise_arms):
 
 
 def test_folded_knee_is_placed_by_the_bone_lengths():
-    from hullpose.registration import _folded_knee
+    from hullpose.body.registration import _folded_knee
 
     hip = np.array([0.0, 0.0, 0.5])
     # knee included angle 60 deg (deep squat): hip-ankle span = 2 T sin(30 deg) = T
@@ -85,7 +85,7 @@ def test_folded_knee_is_placed_by_the_bone_lengths():
 
 
 def test_hips_midpoint_is_centred_front_to_back_in_the_hull():
-    from hullpose.registration import _centre_front_to_back
+    from hullpose.body.registration import _centre_front_to_back
 
     H = 100.0
     g = np.stack(np.meshgrid(np.arange(-10, 11), np.arange(-6, 7), np.arange(-20, 21), indexing="ij"), -1).reshape(-1, 3)
@@ -101,7 +101,7 @@ def test_hips_midpoint_is_centred_front_to_back_in_the_hull():
 
 
 def test_a_shoulder_is_not_pulled_forward_by_its_arm_held_out_in_front():
-    from hullpose.registration import _shoulders
+    from hullpose.body.registration import _shoulders
 
     H = 100.0
     g = np.stack(np.meshgrid(np.arange(-15, 16), np.arange(-6, 7), np.arange(70, 77), indexing="ij"), -1).reshape(-1, 3)
@@ -117,7 +117,7 @@ def test_a_shoulder_is_not_pulled_forward_by_its_arm_held_out_in_front():
 def test_an_elbow_is_not_taken_at_the_turn_of_the_arm_into_the_torso():
     """An arm hanging straight whose branch turns into the torso a little above the elbow's expected
     place: the elbow goes where the proportions put it, not to that turn."""
-    from hullpose.registration import FOREARM, HAND, RegistrationParams, _limb
+    from hullpose.body.registration import FOREARM, HAND, RegistrationParams, _limb
 
     H = 200.0
     across = np.stack([np.arange(0, 56), np.zeros(56), np.zeros(56)], axis=1)  # from the torso's axis out

@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hullpose import calibration as cal
-from hullpose.cameras import Camera, CameraGroup, look_at
+from hullpose.io import calibration as cal
+from hullpose.io.cameras import Camera, CameraGroup, look_at
 from hullpose.errors import CalibrationError
 
 DIST5 = np.array([-0.21, 0.07, 0.0013, -0.0021, -0.012])

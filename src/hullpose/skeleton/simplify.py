@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from hullpose.graph import SkeletonGraph, path_length
+from hullpose.skeleton.graph import SkeletonGraph, path_length
 
 
 def oriented_path(g: nx.MultiGraph, u, v, key) -> list[int]:

@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hullpose import synthetic as syn
-from hullpose.cameras import Camera, CameraGroup
+from hullpose.io.cameras import Camera, CameraGroup
 from hullpose.errors import ReconstructionError
-from hullpose.volume import Volume, bounding_box, grid_for_box, silhouette_rect
+from hullpose.hull.volume import Volume, bounding_box, grid_for_box, silhouette_rect
 
 CENTRE = np.array([0.1, -0.05, 1.0])
 RADIUS = 0.3
@@ -243,7 +243,7 @@ def test_too_few_cameras_raise(orbit_cameras, sphere_masks):
 
 
 def test_parallel_cameras_give_an_unbounded_region_error(sphere_masks):
-    from hullpose.cameras import look_at
+    from hullpose.io.cameras import look_at
 
     cams = []
     for i, x in enumerate((-0.05, 0.05)):  # side by side, looking the same way

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hullpose.cameras import Camera, look_at
-from hullpose.exports import draw_keypoints
+from hullpose.io.cameras import Camera, look_at
+from hullpose.io.overlay import draw_keypoints
 
 
 def test_draw_keypoints_marks_the_projected_points_and_skips_missing_ones():

@@ -31,10 +31,10 @@ import cv2
 import numpy as np
 from numba import njit, prange
 
-from hullpose.cameras import CameraGroup
+from hullpose.io.cameras import CameraGroup
 from hullpose.errors import ReconstructionError
-from hullpose.silhouettes import close_gaps
-from hullpose.volume import DEFAULT_GRID_HEIGHT, Volume, bounding_box, grid_for_box
+from hullpose.hull.silhouettes import close_gaps
+from hullpose.hull.volume import DEFAULT_GRID_HEIGHT, Volume, bounding_box, grid_for_box
 
 
 def _crop_masks(
@@ -677,9 +677,9 @@ def visual_hull(
 ) -> Volume:
     """The visual hull of one frame on the adaptive grid of section 4.1 of the reference method.
 
-    The grid covers the frustum-intersection bounding box (:func:`hullpose.volume.bounding_box`) plus
+    The grid covers the frustum-intersection bounding box (:func:`hullpose.hull.volume.bounding_box`) plus
     ``margin_voxels``; its longest side has ``grid_height`` voxels. Before carving, each silhouette is
-    closed (:func:`hullpose.silhouettes.close_gaps`) with a radius of ``close_voxels`` voxels as seen by
+    closed (:func:`hullpose.hull.silhouettes.close_gaps`) with a radius of ``close_voxels`` voxels as seen by
     that camera at the person's distance: cracks narrower than a voxel cannot be represented on the grid,
     and carved in they would cut spurious tunnels through the hull. A mask that ``closed_px`` says was
     closed at least that wide already (by a disk, or an octagon around one) is not closed again: a

@@ -1,4 +1,4 @@
-"""Tests of hullpose.thinning: topology preservation, thinness, shapes with known skeletons, the simple-point test."""
+"""Tests of hullpose.skeleton.thinning: topology preservation, thinness, shapes with known skeletons, the simple-point test."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from numba import njit
 from scipy import ndimage as ndi
 from skimage.measure import euler_number
 
-from hullpose import _thinning_kernels as kernels
-from hullpose import thinning
-from hullpose.thinning import METHODS, count_neighbours, is_simple, simple_points, thin
+from hullpose.skeleton import _thinning_kernels as kernels
+from hullpose.skeleton import thinning
+from hullpose.skeleton.thinning import METHODS, count_neighbours, is_simple, simple_points, thin
 
 METHOD_NAMES = sorted(METHODS)
 FULL = np.ones((3, 3, 3), dtype=bool)  # 26-connectivity

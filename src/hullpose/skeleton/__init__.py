@@ -1,0 +1,16 @@
+"""The skeleton stage: a one-voxel-thin 3D skeleton of the hull, its graph, and rules 1-3 that clean it.
+
+Thinning
+    thin                 2-subiteration hybrid thinning (or Palagyi's 6-subiteration), end points kept
+    top_peaks            anchor voxels (the head's top) that the thinning must keep
+Graph
+    build_graph, SkeletonGraph    end points, junctions and the voxel paths between them
+    simplify, LoopCuts            rules 1-3: prune short branches, merge close junctions, break loops
+"""
+
+from hullpose.skeleton.anchors import top_peaks
+from hullpose.skeleton.graph import SkeletonGraph, build_graph
+from hullpose.skeleton.simplify import LoopCuts, simplify
+from hullpose.skeleton.thinning import thin
+
+__all__ = ["LoopCuts", "SkeletonGraph", "build_graph", "simplify", "thin", "top_peaks"]
