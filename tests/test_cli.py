@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from hullpose import cli
-from hullpose.cli import EXIT_FRAMES_FAILED, EXIT_OK, EXIT_STAGE_MISSING, EXIT_USAGE, exit_code, main
+from hullpose.cli import EXIT_FRAMES_FAILED, EXIT_OK, EXIT_USAGE, PER_FRAME_NOTE, exit_code, main
 from hullpose.io.meshes import write_obj, write_ply_mesh, write_ply_points
 from hullpose.io.keypoints import KEYPOINT_NAMES
 from hullpose.pipeline import FrameResult
@@ -211,28 +212,36 @@ def test_skeleton_writes_points(capture, tmp_path):
 
 
 # --- run ------------------------------------------------------------------------------------------------------------
-def _expected_codes() -> set[int]:  # 3 until the registration stage exists
-    if cli._stage_module_exists("hullpose.body.registration"):
-        return {EXIT_OK, EXIT_FRAMES_FAILED}
-    return {EXIT_STAGE_MISSING}
-
-
 def test_run_writes_log_and_keypoints(capture, tmp_path, capsys):
     out = tmp_path / "res"
     rc = main(["run", str(capture), "-o", str(out), *GRID])
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert [r["frame"] for r in log] == [0, 1, 2]
     assert all({"frame", "stage", "status", "reason", "timings_ms"} <= set(r) for r in log)
-    assert rc in _expected_codes()
+    assert rc in (EXIT_OK, EXIT_FRAMES_FAILED)
     doc = json.loads((out / "keypoints3d.json").read_text())
     assert doc["keypoints"] == list(KEYPOINT_NAMES)
     assert [f["frame"] for f in doc["frames"]] == [0, 1, 2]
     assert doc["fps"] == 30.0 and doc["units"] == "m" and doc["up"] == "+z"
     captured = capsys.readouterr()
     assert "frames: 3" in captured.out
-    if rc == EXIT_STAGE_MISSING:  # exactly one line says which stage is missing
-        lines = error_lines(captured.err)
-        assert len(lines) == 1 and "not implemented" in lines[0]
+
+
+@pytest.mark.parametrize("flags", [[], ["--no-track"]])
+def test_run_says_once_that_keypoints_are_per_frame(capture, tmp_path, capsys, flags):
+    out = tmp_path / "res"
+    assert main(["run", str(capture), "-o", str(out), *GRID, *flags]) == EXIT_OK
+    captured = capsys.readouterr()
+    assert captured.out.count(PER_FRAME_NOTE) == 1, captured.out
+    assert PER_FRAME_NOTE not in captured.err and error_lines(captured.err) == []
+    text = captured.out.replace(str(tmp_path), "<tmp>").lower()
+    for word in ("not implemented", "warning", "error", "missing"):
+        assert word not in text, (word, captured.out)
+    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert len(log) == 3 and all(r["status"] in ("ok", "partial") and r["stage"] == "done" for r in log)
+    assert all("missing_stage" not in r for r in log)
+    doc = json.loads((out / "keypoints3d.json").read_text())
+    assert [f["frame"] for f in doc["frames"]] == [0, 1, 2] and all(f["keypoints3d"] for f in doc["frames"])
 
 
 @pytest.mark.parametrize("spec, frames", [("1:3", [1, 2]), ("0:3:2", [0, 2]), ("2", [2]), (":2", [0, 1])])
@@ -252,9 +261,11 @@ def test_run_bad_frame_selection(capture, tmp_path, spec, capsys):
 def test_demo(tmp_path, capsys):
     rc = main(["demo", str(tmp_path / "demo"), *GRID])
     out = capsys.readouterr().out
-    assert rc in _expected_codes()
-    assert "frames: 20" in out and "stages: silhouettes ok" in out
-    assert "MPJPE" in out
+    assert rc in (EXIT_OK, EXIT_FRAMES_FAILED)
+    assert "frames: 20" in out and out.count(PER_FRAME_NOTE) == 1
+    text = out.replace(str(tmp_path), "<tmp>")
+    assert "not implemented" not in text and "missing" not in text and "stage '" not in text
+    assert re.search(r"^MPJPE \d+\.\d mm, PCK@50mm ", out, re.M), out  # evaluated, not "not available"
     assert (tmp_path / "demo" / "capture" / "gt" / "keypoints3d.json").is_file()
     assert len((tmp_path / "demo" / "result" / "log.jsonl").read_text().splitlines()) == 20
 
@@ -263,12 +274,18 @@ def test_exit_codes():
     ok = FrameResult(0, "ok", stage="done")
     partial = FrameResult(1, "partial", stage="done")
     bad = FrameResult(2, "failed", "the visual hull is empty", "hull")
-    missing = FrameResult(3, "failed", "stage 'registration' is not implemented yet (hullpose.body.registration)", "registration", missing_stage="registration")
     assert exit_code([ok, partial]) == EXIT_OK
+    assert exit_code([]) == EXIT_OK
     assert exit_code([ok, bad]) == EXIT_FRAMES_FAILED
     assert exit_code([bad]) == EXIT_FRAMES_FAILED
-    assert exit_code([missing, missing]) == EXIT_STAGE_MISSING
-    assert exit_code([bad, missing]) == EXIT_STAGE_MISSING
+    assert exit_code([bad, bad]) == EXIT_FRAMES_FAILED
+
+
+def test_help_has_no_exit_code_3(capsys):
+    assert main(["run", "--help"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert not any(line.split()[:1] == ["3"] for line in out.splitlines()), out
+    assert "not implemented" not in out
 
 
 # --- the real console script ---------------------------------------------------------------------------------

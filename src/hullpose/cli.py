@@ -27,7 +27,8 @@ from rich.table import Table, box
 import hullpose
 from hullpose.io.capture import Capture, open_capture
 from hullpose.errors import HullposeError, ReconstructionError
-from hullpose.pipeline import SILHOUETTE_SOURCES, FrameResult, PipelineOptions, Reconstructor, parse_frames, run_capture
+from hullpose.evaluation import evaluate_files
+from hullpose.pipeline import FRAME_STAGES, SILHOUETTE_SOURCES, FrameResult, PipelineOptions, Reconstructor, parse_frames, run_capture
 from hullpose.synthetic import MOTIONS, write_capture
 from hullpose.skeleton.thinning import METHODS as THINNING_METHODS
 from hullpose.hull.volume import DEFAULT_GRID_HEIGHT
@@ -35,17 +36,10 @@ from hullpose.hull.volume import DEFAULT_GRID_HEIGHT
 EXIT_OK = 0
 EXIT_FRAMES_FAILED = 1
 EXIT_USAGE = 2
-EXIT_STAGE_MISSING = 3
 EXIT_INTERRUPTED = 130
 
-#: The per-frame stages in pipeline order and the module each lives in (tracking runs over frames).
-STAGES: tuple[tuple[str, str], ...] = (
-    ("silhouettes", "hullpose.hull.silhouettes"),
-    ("hull", "hullpose.hull.carving"),
-    ("thinning", "hullpose.skeleton.thinning"),
-    ("registration", "hullpose.body.registration"),
-    ("tracking", "hullpose.tracking"),
-)
+#: What ``hullpose run`` and ``hullpose demo`` say once about the keypoints they write.
+PER_FRAME_NOTE = "keypoints are per frame (no tracking)"
 
 #: The capture ``hullpose demo`` writes (the CLI's own choice: quick, yet a real 8-camera studio).
 DEMO_CAPTURE = {"motion": "walk", "frames": 20, "cameras": 8, "size": (640, 480), "rgb": True, "seed": 0}
@@ -56,7 +50,6 @@ exit codes:
   {EXIT_FRAMES_FAILED}    some frames failed (see log.jsonl for the reason of each), or the frame asked
        of 'hull' / 'skeleton' cannot be reconstructed (e.g. an empty hull)
   {EXIT_USAGE}    bad usage or bad input: wrong option, unreadable capture or calibration
-  {EXIT_STAGE_MISSING}    a pipeline stage is not implemented yet, so no frame could be finished
   {EXIT_INTERRUPTED}  interrupted (Ctrl-C)
 
 Errors are printed on one line as 'hullpose: error: <message>'; --debug shows the traceback.
@@ -117,38 +110,9 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
-def _stage_module_exists(module: str) -> bool:
-    import importlib.util
-
-    try:
-        return importlib.util.find_spec(module) is not None
-    except (ImportError, ValueError):
-        return False
-
-
-def missing_stages() -> list[tuple[str, str]]:
-    """The pipeline stages whose module is not there yet, as (stage, module)."""
-    return [(s, m) for s, m in STAGES if not _stage_module_exists(m)]
-
-
-def _missing_stage(res: FrameResult) -> str | None:
-    """The stage a failed frame stopped at because it is not implemented, else None.
-
-    The pipeline marks it in :attr:`FrameResult.missing_stage`.
-    """
-    if res.status == "failed" and res.missing_stage:
-        return res.missing_stage
-    return None
-
-
 def exit_code(results: Sequence[FrameResult]) -> int:
-    """0 if no frame failed; 3 if none succeeded and a stage is missing; else 1."""
-    failed = [r for r in results if r.status == "failed"]
-    if not failed:
-        return EXIT_OK
-    if len(failed) == len(results) and any(_missing_stage(r) for r in failed):
-        return EXIT_STAGE_MISSING
-    return EXIT_FRAMES_FAILED
+    """0 if no frame failed, else 1."""
+    return EXIT_FRAMES_FAILED if any(r.status == "failed" for r in results) else EXIT_OK
 
 
 def known_fps(cap: Capture) -> tuple[float | None, str]:
@@ -257,8 +221,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_capture_options(r)
     r.add_argument("-o", "--out", type=Path, required=True, metavar="OUT", help="output folder (created)")
     r.add_argument("--frames", metavar="START:STOP[:STEP]", default=None, help="frame indices to reconstruct, Python slice semantics, or one index N (default: all)")
-    r.add_argument("--fps", type=_positive_float, default=None, help="frame rate, frames per second, for tracking and the result header (default: from the videos or gt/meta.json)")
-    r.add_argument("--no-track", action="store_true", help="write per-frame keypoints without temporal tracking (default: track)")
+    r.add_argument("--fps", type=_positive_float, default=None, help="frame rate, frames per second, written to the result header (default: from the videos or gt/meta.json)")
+    r.add_argument("--no-track", action="store_true", help="accepted, changes nothing: there is no temporal tracking yet, keypoints are always per frame")
     _add_hull_options(r, thinning=True)
 
     i = add("info", "describe a capture: calibration, cameras, sources, frames", "Print what a capture folder holds and any frames missing from some cameras.")
@@ -346,14 +310,15 @@ def _progress(console: Console) -> Progress:
     )
 
 
-def _reconstruct(cap: Capture, out: Path, frames: list[int], options: PipelineOptions, track: bool, console: Console) -> list[FrameResult]:
+def _reconstruct(cap: Capture, out: Path, frames: list[int], options: PipelineOptions, console: Console) -> list[FrameResult]:
+    console.print(PER_FRAME_NOTE, highlight=False)
     with _progress(console) as progress:
         task = progress.add_task("frames", total=len(frames), last="")
 
         def on_frame(res: FrameResult) -> None:
             progress.update(task, advance=1, last=f"frame {res.frame}: {res.status}")
 
-        return run_capture(cap, out, frames=frames, options=options, track=track, on_frame=on_frame)
+        return run_capture(cap, out, frames=frames, options=options, on_frame=on_frame)
 
 
 def summarize(results: Sequence[FrameResult], console: Console) -> None:
@@ -362,7 +327,7 @@ def summarize(results: Sequence[FrameResult], console: Console) -> None:
     console.print(
         f"frames: {len(results)} | ok {counts.get('ok', 0)} | partial {counts.get('partial', 0)} | failed {counts.get('failed', 0)}"
     )
-    stages = [s for s, _ in STAGES] + ["total"]
+    stages = [*FRAME_STAGES, "total"]
     seen = [s for s in stages if any(s in r.timings for r in results)]
     if seen:
         table = Table("stage", "median ms", "frames", box=box.SIMPLE, show_edge=False, pad_edge=False)
@@ -375,23 +340,6 @@ def summarize(results: Sequence[FrameResult], console: Console) -> None:
         console.print(f"  {n} frame(s) failed at {stage or '?'}: {reason}", markup=False, highlight=False)
     if len(reasons) > 5:
         console.print(f"  ... and {len(reasons) - 5} other reasons (see log.jsonl)")
-
-
-def _missing_stage_message(results: Sequence[FrameResult]) -> str:
-    stages = Counter(s for r in results if (s := _missing_stage(r)))
-    stage = stages.most_common(1)[0][0]
-    reason = next(r.reason for r in results if _missing_stage(r) == stage)
-    return f"no frame could be finished: {reason}; the stages before it ran, keypoints3d.json holds no keypoints"
-
-
-def _stage_line(console: Console) -> list[tuple[str, str]]:
-    missing = missing_stages()
-    names = {s for s, _ in missing}
-    parts = [f"{s} [red]missing[/red]" if s in names else f"{s} [green]ok[/green]" for s, _ in STAGES]
-    console.print("stages: " + ", ".join(parts))
-    for s, m in missing:
-        console.print(f"  stage '{s}' is not implemented yet (no module {m})", markup=False, highlight=False)
-    return missing
 
 
 # --- commands -----------------------------------------------------------------------------------------------
@@ -413,20 +361,15 @@ def cmd_demo(args, console: Console) -> int:
     except ValueError as exc:
         raise HullposeError(str(exc)) from None
     console.print(f"reconstructing {len(cap.frames)} frames (grid height {options.grid_height}) -> {res_dir}", highlight=False)
-    results = _reconstruct(cap, res_dir, cap.frames, options, True, console)
+    results = _reconstruct(cap, res_dir, cap.frames, options, console)
     console.print()
     summarize(results, console)
-    missing = _stage_line(console)
     gt = cap_dir / "gt" / "keypoints3d.json"
     if not gt.is_file():
         console.print("MPJPE: no ground truth")
-    elif not _stage_module_exists("hullpose.evaluation"):
-        console.print("MPJPE: not available, hullpose.evaluation is not implemented yet")
     elif not any(r.keypoints is not None for r in results):
-        console.print("MPJPE: not available, no keypoints were made" + (" (a stage is missing)" if missing else ""))
+        console.print("MPJPE: not available, no keypoints were made")
     else:
-        from hullpose.evaluation import evaluate_files
-
         ev = evaluate_files(res_dir / "keypoints3d.json", gt)
         console.print(
             f"MPJPE {ev.mpjpe_mm:.1f} mm, PCK@50mm {100 * ev.pck50:.1f} %, PCK@100mm {100 * ev.pck100:.1f} %, "
@@ -436,20 +379,15 @@ def cmd_demo(args, console: Console) -> int:
     return exit_code(results)
 
 
-def cmd_run(args, console: Console, err: Console) -> int:
+def cmd_run(args, console: Console) -> int:
     cap = _open(args)
     options = _options(args, cap)
     frames = parse_frames(args.frames, cap.frames)
     cap.fps = args.fps or known_fps(cap)[0]
-    if not args.no_track and not _stage_module_exists("hullpose.tracking"):
-        console.print("note: tracking is not implemented yet; per-frame keypoints are written as they are", highlight=False)
-    results = _reconstruct(cap, args.out, frames, options, not args.no_track, console)
+    results = _reconstruct(cap, args.out, frames, options, console)  # --no-track changes nothing: there is no tracking
     summarize(results, console)
-    code = exit_code(results)
-    if code == EXIT_STAGE_MISSING:
-        _error(err, _missing_stage_message(results))
     console.print(f"wrote {args.out / 'keypoints3d.json'} and {args.out / 'log.jsonl'}", highlight=False)
-    return code
+    return exit_code(results)
 
 
 def cmd_info(args, console: Console) -> int:
@@ -548,8 +486,6 @@ def cmd_skeleton(args, console: Console) -> int:
 
 
 def cmd_eval(args, console: Console) -> int:
-    from hullpose.evaluation import evaluate_files
-
     result = args.result / "keypoints3d.json" if args.result.is_dir() else args.result
     gt = args.ground_truth
     if gt.is_dir():
@@ -576,7 +512,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     err = Console(stderr=True, highlight=False)
     commands = {
         "demo": lambda: cmd_demo(args, console),
-        "run": lambda: cmd_run(args, console, err),
+        "run": lambda: cmd_run(args, console),
         "info": lambda: cmd_info(args, console),
         "synth": lambda: cmd_synth(args, console),
         "hull": lambda: cmd_hull(args, console),

@@ -1,8 +1,9 @@
 """The per-frame pipeline and whole-capture runs.
 
 silhouettes → bounding box and visual hull → 3D thinning → skeleton graph → 18-keypoint registration,
-then (over frames) tracking, and the exports. :class:`Reconstructor` runs the stages for one frame and
-times each; :func:`run_capture` streams a capture through it, logging every frame to ``log.jsonl``.
+and the exports. :class:`Reconstructor` runs the stages for one frame and times each; :func:`run_capture`
+streams a capture through it, logging every frame to ``log.jsonl``. Keypoints are per frame: there is no
+temporal tracking over frames (yet).
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from hullpose.body import register
 from hullpose.skeleton.anchors import top_peaks
+from hullpose.skeleton.thinning import thin
 from hullpose.io.capture import Capture, open_capture
 from hullpose.hull.carving import visual_hull
 from hullpose.errors import CaptureError, HullposeError
@@ -33,6 +36,9 @@ from hullpose.hull.silhouettes import (
 from hullpose.hull.volume import DEFAULT_GRID_HEIGHT, Volume
 
 SILHOUETTE_SOURCES = ("auto", "mask", "subtract", "adaptive")
+#: The per-frame stages, in pipeline order: the values of ``log.jsonl``'s ``stage`` (besides "done") and
+#: the keys of its ``timings_ms`` (besides "total").
+FRAME_STAGES = ("silhouettes", "hull", "thinning", "registration")
 
 
 @dataclass(frozen=True)
@@ -74,7 +80,6 @@ class FrameResult:
     reason: str = ""
     stage: str = ""
     keypoints: np.ndarray | None = None  # (18, 4): x, y, z, confidence
-    missing_stage: str = ""  # the stage this frame stopped at because its module is not there yet
     timings: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -83,7 +88,6 @@ class FrameResult:
             "frame": self.frame,
             "stage": self.stage,
             "status": self.status,
-            "missing_stage": self.missing_stage or None,
             "reason": self.reason,
             "notes": self.notes,
             "timings_ms": {k: round(v * 1000, 2) for k, v in self.timings.items()},
@@ -198,8 +202,6 @@ class Reconstructor:
         )
 
     def skeleton(self, volume: Volume) -> Volume:
-        from hullpose.skeleton.thinning import thin
-
         anchors = top_peaks(volume.occupancy, self.capture.cameras.up_vector) if self.options.anchor_peaks else None
         return volume.with_occupancy(thin(volume.occupancy, method=self.options.thinning, fixed=anchors), kind="skeleton")
 
@@ -224,8 +226,6 @@ class Reconstructor:
             skel = self.skeleton(hull)
             res.timings["thinning"] = time.perf_counter() - t
             stage = "registration"
-            from hullpose.body.registration import register  # lands with the registration issue
-
             t = time.perf_counter()
             reg = register(skel, hull, up=self.capture.cameras.up_vector)
             res.timings["registration"] = time.perf_counter() - t
@@ -234,11 +234,6 @@ class Reconstructor:
             res.status = "ok" if np.all(reg.keypoints[:, 3] > 0) else "partial"
             res.reason = reg.reason
             res.stage = "done"
-        except ModuleNotFoundError as exc:
-            if not (exc.name or "").startswith("hullpose."):
-                raise  # a missing third-party package is an installation problem, not a missing stage
-            res.stage, res.reason = stage, f"stage '{stage}' is not implemented yet ({exc.name})"
-            res.missing_stage = stage
         except HullposeError as exc:
             res.stage, res.reason = stage, str(exc)
         res.timings["total"] = sum(v for k, v in res.timings.items() if k != "total")
@@ -281,10 +276,12 @@ def run_capture(
     *,
     frames: Iterable[int] | None = None,
     options: PipelineOptions = PipelineOptions(),
-    track: bool = True,
     on_frame: Callable[[FrameResult], None] | None = None,
 ) -> list[FrameResult]:
-    """Reconstruct frames of a capture into ``out_dir``: ``keypoints3d.json`` and the per-frame ``log.jsonl``."""
+    """Reconstruct frames of a capture into ``out_dir``: ``keypoints3d.json`` and the per-frame ``log.jsonl``.
+
+    Each frame's keypoints are written as :meth:`Reconstructor.keypoints` made them (no temporal tracking).
+    """
     from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
 
     out_dir = Path(out_dir)
@@ -304,13 +301,6 @@ def run_capture(
     for i, r in enumerate(results):
         if r.keypoints is not None:
             kp[i] = r.keypoints
-    if track and any(r.keypoints is not None for r in results):
-        try:
-            from hullpose.tracking import track_keypoints
-        except ImportError:
-            pass  # tracking lands in its own issue; per-frame results are written as they are
-        else:
-            kp = track_keypoints(kp, fps=capture.fps)
     write_keypoints(
         out_dir / "keypoints3d.json",
         [r.frame for r in results],
