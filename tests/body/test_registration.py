@@ -10,7 +10,9 @@ from hullpose.io.capture import open_capture
 from hullpose.evaluation import evaluate_arrays
 from hullpose.io.keypoints import INDEX, KEYPOINT_NAMES, read_keypoints
 from hullpose.pipeline import PipelineOptions, Reconstructor
-from hullpose.body.registration import _sphere_fit, register, surface_voxels
+from hullpose.body import register
+from hullpose.body.cues import surface_voxels
+from hullpose.body.curves import sphere_fit
 from hullpose.hull.volume import Volume
 
 
@@ -54,7 +56,7 @@ def test_left_and_right_are_the_persons_own(raise_arms):
 def test_hips_are_a_rigid_pelvis_across_the_trunk(raise_arms):
     """The hip-joint centres are 2 x HIP_HALF_SEPARATION of the estimated stature apart, perpendicular to
     the trunk (shoulders' midpoint to hips' midpoint)."""
-    from hullpose.body.registration import HIP_HALF_SEPARATION
+    from hullpose.body.proportions import HIP_HALF_SEPARATION
 
     results, _ = raise_arms
     for r in results:
@@ -68,24 +70,24 @@ def test_hips_are_a_rigid_pelvis_across_the_trunk(raise_arms):
 
 
 def test_folded_knee_is_placed_by_the_bone_lengths():
-    from hullpose.body.registration import _folded_knee
+    from hullpose.body.limbs import folded_knee
 
     hip = np.array([0.0, 0.0, 0.5])
     # knee included angle 60 deg (deep squat): hip-ankle span = 2 T sin(30 deg) = T
     true_knee = hip + 0.4 * np.array([1.0, 0.0, 0.0])
     ankle = true_knee + 0.4 * np.array([-0.5, 0.0, -np.sqrt(3) / 2])
     inside = (hip + ankle) / 2 + np.array([0.1, 0.0, 0.05])  # a branch's knee inside the fold
-    knee = _folded_knee(hip, inside, ankle, 0.4, 0.4)
+    knee = folded_knee(hip, inside, ankle, 0.4, 0.4)
     np.testing.assert_allclose(np.linalg.norm(knee - hip), 0.4)
     np.testing.assert_allclose(np.linalg.norm(knee - ankle), 0.4)
     np.testing.assert_allclose(knee, true_knee, atol=0.02)  # on the branch knee's side of the fold
     # bent less than a right angle (included angle 120 deg): the branch's bend is trusted
     ankle_120 = true_knee + 0.4 * np.array([0.5, 0.0, -np.sqrt(3) / 2])
-    assert _folded_knee(hip, true_knee, ankle_120, 0.4, 0.4) is None
+    assert folded_knee(hip, true_knee, ankle_120, 0.4, 0.4) is None
 
 
 def test_hips_midpoint_is_centred_front_to_back_in_the_hull():
-    from hullpose.body.registration import _centre_front_to_back
+    from hullpose.body.trunk import centre_front_to_back
 
     H = 100.0
     g = np.stack(np.meshgrid(np.arange(-10, 11), np.arange(-6, 7), np.arange(-20, 21), indexing="ij"), -1).reshape(-1, 3)
@@ -94,14 +96,14 @@ def test_hips_midpoint_is_centred_front_to_back_in_the_hull():
     sub = np.concatenate([pelvis, hand])
     up, lateral = np.array([0.0, 0, 1]), np.array([5.0, 0, 0])
     mid = np.array([1.0, 4.0, 0.5])
-    out = _centre_front_to_back(sub, mid, up, lateral, H)
+    out = centre_front_to_back(sub, mid, up, lateral, H)
     np.testing.assert_allclose(out, [1.0, 0.0, 0.5], atol=1e-9)  # only the front-to-back coordinate moves
     # nothing of the hull around it: unchanged
-    np.testing.assert_array_equal(_centre_front_to_back(sub + 500.0, mid, up, lateral, H), mid)
+    np.testing.assert_array_equal(centre_front_to_back(sub + 500.0, mid, up, lateral, H), mid)
 
 
 def test_a_shoulder_is_not_pulled_forward_by_its_arm_held_out_in_front():
-    from hullpose.body.registration import _shoulders
+    from hullpose.body.trunk import shoulders
 
     H = 100.0
     g = np.stack(np.meshgrid(np.arange(-15, 16), np.arange(-6, 7), np.arange(70, 77), indexing="ij"), -1).reshape(-1, 3)
@@ -109,7 +111,7 @@ def test_a_shoulder_is_not_pulled_forward_by_its_arm_held_out_in_front():
     a = np.stack(np.meshgrid(np.arange(9, 15), np.arange(7, 41), np.arange(71, 76), indexing="ij"), -1).reshape(-1, 3)
     arm = a.astype(float)  # the right arm (+x) held forward at shoulder height
     sub = np.concatenate([torso, arm])
-    left, right = _shoulders(sub, np.array([0.0, 0, 80]), np.array([0.0, 0, 50]), np.array([1.0, 0, 0]), H)
+    left, right = shoulders(sub, np.array([0.0, 0, 80]), np.array([0.0, 0, 50]), np.array([1.0, 0, 0]), H)
     assert abs(right[1]) < 2.0 and abs(left[1]) < 2.0  # both at the chest's mid-depth
     assert right[0] > 5 and left[0] < -5  # on the person's own sides
 
@@ -117,24 +119,29 @@ def test_a_shoulder_is_not_pulled_forward_by_its_arm_held_out_in_front():
 def test_an_elbow_is_not_taken_at_the_turn_of_the_arm_into_the_torso():
     """An arm hanging straight whose branch turns into the torso a little above the elbow's expected
     place: the elbow goes where the proportions put it, not to that turn."""
-    from hullpose.body.registration import FOREARM, HAND, RegistrationParams, _limb
+    from hullpose.body import RegistrationParams
+    from hullpose.body.limbs import arm_joints
+    from hullpose.body.proportions import FOREARM, HAND
 
     H = 200.0
     across = np.stack([np.arange(0, 56), np.zeros(56), np.zeros(56)], axis=1)  # from the torso's axis out
     down = np.stack([np.full(65, 55), np.zeros(65), -np.arange(1, 66)], axis=1)  # then straight down
     pts = np.concatenate([across, down]).astype(float)
     arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    arm = _limb(list(range(len(pts))), lambda vox: (pts[vox], arc), lambda *a: None, 2.0, H, RegistrationParams(), distal=(FOREARM, 0.186), leg=False)
+    arm = arm_joints(list(range(len(pts))), pts, arc, lambda *a: None, 2.0, H, RegistrationParams())
     expect = arc[-1] - 0.8 * HAND * H - FOREARM * H  # ~73.5: 18.5 below the turn at 55
-    assert arm["mid1_conf"] == 0.6
-    np.testing.assert_allclose(arm["mid1"], [55, 0, -(expect - 55)], atol=1.5)
+    elbow, confidence = arm.middle
+    assert confidence == 0.6
+    np.testing.assert_allclose(elbow, [55, 0, -(expect - 55)], atol=1.5)
+    hand, confidence = arm.end  # no hull to take the hand's centroid from: the branch's end
+    assert confidence == 0.5 and np.allclose(hand, pts[-1], atol=1.0)
 
 
 def test_sphere_fit_recovers_a_sphere():
     rng = np.random.default_rng(1)
     d = rng.normal(size=(500, 3))
     pts = np.array([1.0, -2.0, 3.0]) + 4.0 * d / np.linalg.norm(d, axis=1, keepdims=True)
-    c, r, res = _sphere_fit(pts)
+    c, r, res = sphere_fit(pts)
     assert np.allclose(c, [1, -2, 3], atol=1e-6) and r == pytest.approx(4.0) and res < 1e-6
 
 

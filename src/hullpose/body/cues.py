@@ -1,0 +1,243 @@
+"""What the body model reads from the hull: its surface, distances to it, and the voxels a body part owns.
+
+All coordinates are voxel indices of the hull's grid (floats allowed); distances are in voxels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from scipy.spatial import cKDTree
+
+from hullpose.skeleton.graph import SkeletonGraph, voxel_indices
+
+
+def surface_voxels(occ: np.ndarray) -> np.ndarray:
+    """Indices (N, 3) of occupied voxels with a 6-neighbour outside (the grid's faces count as outside), in C order."""
+    o = np.ascontiguousarray(occ, dtype=bool)
+    return _surface_kernel(o.view(np.uint8), int(np.count_nonzero(o)))
+
+
+# One pass in numba over the grid instead of six shifted whole-grid ANDs and a flatnonzero: 4.6 ms
+# instead of 13 ms on a 159x231x260 hull (kick, grid height 256); the same voxels in the same order.
+@numba.njit(cache=True, boundscheck=False)
+def _surface_kernel(o: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
+    X, Y, Z = o.shape
+    out = np.empty((n_occupied, 3), np.int64)
+    n = 0
+    for x in range(X):
+        for y in range(Y):
+            for z in range(Z):
+                if not o[x, y, z]:
+                    continue
+                if (
+                    x == 0 or y == 0 or z == 0 or x == X - 1 or y == Y - 1 or z == Z - 1
+                    or not o[x - 1, y, z] or not o[x + 1, y, z]
+                    or not o[x, y - 1, z] or not o[x, y + 1, z]
+                    or not o[x, y, z - 1] or not o[x, y, z + 1]
+                ):
+                    out[n, 0], out[n, 1], out[n, 2] = x, y, z
+                    n += 1
+    return out[:n].copy()
+
+
+#: Edge of the cells the surface voxels are bucketed in (voxels): a skeleton voxel is 2-20 voxels from
+#: the surface, so its nearest surface voxel is found within one to three rings of cells.
+SURFACE_CELL = 6
+
+
+class SurfaceIndex:
+    """Nearest-distance and ball queries over a set of integer voxel coordinates (the hull's surface).
+
+    The points are bucketed in cubic cells and a query looks through rings of cells around its own until
+    no nearer point can be left: exact, like a k-d tree, and 5-10x faster here, where a k-d tree over the
+    30,000-60,000 surface voxels of a hull took 3-4 ms to build and as long to query for a skeleton's
+    1,000 voxels. Distances are computed as scipy's cKDTree computes them (the squared differences summed
+    in axis order, then the square root), so they are the same numbers.
+    """
+
+    def __init__(self, points: np.ndarray, cell: int = SURFACE_CELL):
+        self.points = np.ascontiguousarray(points, dtype=np.int64).reshape(-1, 3)
+        self.cell = int(cell)
+        self.order, self.starts, self.lo, self.dims = _bucket(self.points, self.cell)
+
+    def nearest_distance(self, queries: np.ndarray) -> np.ndarray:
+        """Distance from each query point (M, 3) to its nearest point (inf when there are none)."""
+        q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+        return _nearest(q, self.points, self.order, self.starts, self.lo, self.dims, self.cell)
+
+    def within(self, centre: np.ndarray, radius: float) -> np.ndarray:
+        """The points (K, 3) within ``radius`` of ``centre`` (distance <= radius), in the order they were given."""
+        c = np.asarray(centre, dtype=np.float64).reshape(3)
+        idx = _within(c, float(radius), self.points, self.order, self.starts, self.lo, self.dims, self.cell)
+        return self.points[np.sort(idx)]
+
+
+@numba.njit(cache=True)
+def _bucket(points, cell):  # pragma: no cover - compiled
+    """Point indices sorted (stably) by cell, where each cell's run starts (a counting sort), the cells'
+    origin and their number along each axis."""
+    n = points.shape[0]
+    lo = np.zeros(3, np.int64)
+    hi = np.zeros(3, np.int64)
+    if n:
+        for a in range(3):  # numpy's min(axis=0) over an (N, 3) array is strided: 1.5 ms for 50,000 points
+            lo[a], hi[a] = points[0, a], points[0, a]
+        for i in range(n):
+            for a in range(3):
+                lo[a] = min(lo[a], points[i, a])
+                hi[a] = max(hi[a], points[i, a])
+    dims = (hi - lo) // cell + 1
+    ncell = dims[0] * dims[1] * dims[2]
+    cell_of = np.empty(n, np.int64)
+    starts = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        c = ((points[i, 0] - lo[0]) // cell * dims[1] + (points[i, 1] - lo[1]) // cell) * dims[2] + (points[i, 2] - lo[2]) // cell
+        cell_of[i] = c
+        starts[c + 1] += 1
+    for c in range(ncell):
+        starts[c + 1] += starts[c]
+    fill = starts[:-1].copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        order[fill[cell_of[i]]] = i
+        fill[cell_of[i]] += 1
+    return order, starts, lo, dims
+
+
+@numba.njit(cache=True, inline="always")
+def _cell_of(v, lo, dim, cell):  # pragma: no cover - compiled
+    c = int(np.floor((v - lo) / cell))
+    return min(max(c, 0), dim - 1)
+
+
+@numba.njit(cache=True, inline="always")
+def _d2(q, points, j):  # pragma: no cover - compiled
+    d0 = q[0] - points[j, 0]
+    d1 = q[1] - points[j, 1]
+    d2 = q[2] - points[j, 2]
+    return d0 * d0 + d1 * d1 + d2 * d2
+
+
+@numba.njit(cache=True, inline="always")
+def _box_d2(q, lo, i, j, l, cell):  # pragma: no cover - compiled
+    """Squared distance from q to the voxels of cell (i, j, l)."""
+    out = 0.0
+    for axis, c in ((0, i), (1, j), (2, l)):
+        a = lo[axis] + c * cell
+        d = max(a - q[axis], q[axis] - (a + cell - 1), 0.0)
+        out += d * d
+    return out
+
+
+@numba.njit(cache=True)
+def _nearest(queries, points, order, starts, lo, dims, cell):  # pragma: no cover - compiled
+    out = np.full(queries.shape[0], np.inf)
+    if points.shape[0] == 0:
+        return out
+    kmax = max(dims[0], max(dims[1], dims[2]))
+    for m in range(queries.shape[0]):
+        q = queries[m]
+        ci, cj, ck = _cell_of(q[0], lo[0], dims[0], cell), _cell_of(q[1], lo[1], dims[1], cell), _cell_of(q[2], lo[2], dims[2], cell)
+        best = np.inf
+        # the previous query's answer bounds this one (triangle inequality; skeleton voxels come in runs
+        # of neighbours), so cells farther than that are skipped from the start
+        bound = np.inf
+        if m > 0:
+            step = np.sqrt(_d2(q, queries, m - 1))
+            bound = (out[m - 1] + step) ** 2 * (1.0 + 1e-9) + 1e-9
+        for k in range(kmax + 1):
+            # every point of ring k is at least (k - 1) cells away along some axis (from q clamped into
+            # the cells' box, which is no farther from them than q)
+            if k >= 1 and ((k - 1) * cell) ** 2 > min(best, bound):
+                break
+            for i in range(max(ci - k, 0), min(ci + k, dims[0] - 1) + 1):
+                for j in range(max(cj - k, 0), min(cj + k, dims[1] - 1) + 1):
+                    edge = abs(i - ci) == k or abs(j - cj) == k
+                    for l in range(max(ck - k, 0), min(ck + k, dims[2] - 1) + 1):
+                        if not (edge or abs(l - ck) == k):
+                            continue  # the cells of ring k only
+                        if _box_d2(q, lo, i, j, l, cell) > min(best, bound):
+                            continue
+                        c = (i * dims[1] + j) * dims[2] + l
+                        for s in range(starts[c], starts[c + 1]):
+                            d = _d2(q, points, order[s])
+                            if d < best:
+                                best = d
+        out[m] = np.sqrt(best)
+    return out
+
+
+@numba.njit(cache=True)
+def _within(centre, radius, points, order, starts, lo, dims, cell):  # pragma: no cover - compiled
+    r2 = radius * radius
+    i0, i1 = _cell_of(centre[0] - radius, lo[0], dims[0], cell), _cell_of(centre[0] + radius, lo[0], dims[0], cell)
+    j0, j1 = _cell_of(centre[1] - radius, lo[1], dims[1], cell), _cell_of(centre[1] + radius, lo[1], dims[1], cell)
+    k0, k1 = _cell_of(centre[2] - radius, lo[2], dims[2], cell), _cell_of(centre[2] + radius, lo[2], dims[2], cell)
+    found = np.empty(points.shape[0], np.int64)
+    n = 0
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            for k in range(k0, k1 + 1):
+                c = (i * dims[1] + j) * dims[2] + k
+                for s in range(starts[c], starts[c + 1]):
+                    if _d2(centre, points, order[s]) <= r2:
+                        found[n] = order[s]
+                        n += 1
+    return found[:n].copy()
+
+
+@dataclass(frozen=True)
+class HullCues:
+    """What every registration pass reads from the hull, computed once per frame."""
+
+    surface: SurfaceIndex  # the hull's surface voxels
+    radius: np.ndarray  # per skeleton voxel, the distance to the hull's surface (voxels)
+    sub: np.ndarray  # the hull's voxels, every second one along each axis (float), for centroids
+
+    @classmethod
+    def of(cls, hull_occupancy: np.ndarray, skeleton_points: np.ndarray) -> "HullCues":
+        surface = SurfaceIndex(surface_voxels(hull_occupancy))
+        return cls(surface, surface.nearest_distance(skeleton_points), voxel_indices(hull_occupancy[::2, ::2, ::2]) * 2)
+
+
+@numba.njit(cache=True)
+def _in_box(points, lo, hi):  # pragma: no cover - compiled
+    out = np.empty(points.shape[0], np.bool_)
+    for i in range(points.shape[0]):
+        out[i] = lo[0] <= points[i, 0] <= hi[0] and lo[1] <= points[i, 1] <= hi[1] and lo[2] <= points[i, 2] <= hi[2]
+    return out
+
+
+class PartCentroids:
+    """Centroids of the hull voxels that the end parts of the skeleton's branches own.
+
+    Each (subsampled) hull voxel belongs to its nearest skeleton voxel of the cleaned tree; a hand's or a
+    foot's centre is the centroid of the voxels owned by the last part of its branch.
+    """
+
+    def __init__(self, sg: SkeletonGraph, cues: HullCues, reach: float, stature: float):
+        g = sg.graph
+        self.sg, self.cues, self.reach, self.stature = sg, cues, reach, stature
+        self.keep_vox = np.array(sorted({v for _, _, d in g.edges(data=True) for v in d["path"]}))
+        self.owner_tree = cKDTree(sg.points[self.keep_vox])
+
+    def beyond(self, path_vox: list[int], arc: np.ndarray, s_from: float) -> np.ndarray | None:
+        """Centroid of the hull voxels owned by the part of a (raw voxel) path beyond arc length ``s_from``.
+
+        Only hull points near the part's bounding box are looked at: within twice the hull's largest
+        radius around the part (plus 2 % of the stature), at most ``reach`` (a hand or a foot owns
+        nothing farther away). An arm lying along the torso would otherwise bring in the whole torso
+        to be assigned: 4-8 ms a limb on a squat, 1-2 ms this way. None when it owns fewer than 5 voxels.
+        """
+        sel = np.asarray(path_vox)[arc >= s_from]
+        if sel.size == 0:
+            return None
+        p = self.sg.points[sel]
+        sub = self.cues.sub
+        margin = min(self.reach, 2.0 * float(self.cues.radius[sel].max()) + 0.02 * self.stature)
+        cand = sub[_in_box(sub, p.min(axis=0) - margin, p.max(axis=0) + margin)]
+        m = np.isin(self.keep_vox[self.owner_tree.query(cand, k=1)[1]], sel) if len(cand) else np.zeros(0, bool)
+        return cand[m].mean(axis=0) if m.sum() >= 5 else None

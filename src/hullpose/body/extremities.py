@@ -1,0 +1,77 @@
+"""Rule 5, feet and hands: the two ends farthest from the head that part latest, then the arms' ends.
+
+The method takes the two end points farthest from the head. With a leg raised or an arm held out a hand
+can be farther than a foot, so among the farthest extremities we take the pair whose paths from the head
+part latest (at the pelvis, not the chest), each going on for at least a leg's length's share after
+parting (so two fingers of one hand are not a pair), and that stands lowest. Parting later than the
+crotch earns nothing more: in a deep squat a knee's tip is an end point, and the foot below it parts
+from it at the knee, later than the two feet part at the pelvis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hullpose.body.evidence import Evidence
+
+#: The crown-to-crotch depth (crotch height 0.48 H), in rough-stature units; any value from 0.4 to 0.55
+#: gives the same keypoints on every shared capture.
+CROTCH_DEPTH = 0.52
+
+
+def pair_score(ev: Evidence, head, a, b, lift: dict, stature0: float) -> tuple[float, object]:
+    """How foot-like the pair of end nodes (a, b) is (higher is better), and the node where they part."""
+    tree = ev.tree
+    pa, pb = tree.nodes_on(head, a), tree.nodes_on(head, b)
+    split = [x for x, y in zip(pa, pb) if x == y][-1]
+    d_split = tree.dist(head, split)
+    legs_long = min(tree.dist(split, a), tree.dist(split, b)) > 0.25 * stature0
+    # the paths' lengths from the head, with the part down to the parting counted at most to the crotch
+    depth = min(d_split, CROTCH_DEPTH * stature0)
+    score = 1.5 * depth + 0.25 * (tree.dist(split, a) + tree.dist(split, b)) + (0 if legs_long else -10 * stature0)
+    # feet stand on the floor, hands rarely reach it: half a voxel of height above the hull's lowest point
+    # costs as much as a voxel of later parting, so the pair nearest the floor wins where the geodesic
+    # cues are close (hands by the knees in a deep squat, a dancer's arm swept low)
+    return score - 0.5 * (lift[a] + lift[b]), split
+
+
+def find_feet(ev: Evidence, head, ends: list, stature0: float) -> tuple[list, object]:
+    """Rule 5: the two feet's end nodes (of the extremities ``ends``, else of all ends) and the pelvis node
+    where their paths from the head part."""
+    others = [n for n in ev.ends if n != head]
+    pool = [n for n in ends if n != head]
+    pool = sorted(pool if len(pool) >= 2 else others, key=lambda n: ev.tree.dist(head, n), reverse=True)[:8]
+    floor_h = float((ev.cues.sub @ ev.up).min())
+    lift = {n: float(ev.end_point(n) @ ev.up) - floor_h for n in pool}
+    best, best_score = None, -np.inf
+    for i, a in enumerate(pool):
+        for b in pool[i + 1 :]:
+            score, split = pair_score(ev, head, a, b, lift, stature0)
+            if score > best_score:
+                best, best_score = (a, b, split), score
+    return [best[0], best[1]], best[2]
+
+
+def is_arm_like(ev: Evidence, n, head, pelvis, trunk_nodes: set, stature0: float) -> bool:
+    """Whether end node n's branch leaves the trunk above the pelvis (not a toe or a skirt's edge hanging
+    off the pelvis) and runs on for at least a forearm and hand from there (not a bump on the torso)."""
+    tree = ev.tree
+    attach = [m for m in tree.nodes_on(head, n) if m in trunk_nodes][-1]
+    above = tree.dist(head, attach) < tree.dist(head, pelvis) - 0.1 * stature0
+    return above and tree.dist(attach, n) > 0.15 * stature0
+
+
+def find_hands(ev: Evidence, head, feet: list, pelvis, stature0: float) -> list:
+    """Up to two hands' end nodes: arm-like ends first, farthest from the pelvis first; the others only
+    when no arm is left. A second hand hangs off the trunk on its own branch, not a finger of the first."""
+    tree = ev.tree
+    rest = [n for n in ev.ends if n != head and n not in feet]
+    trunk_nodes = set(tree.nodes_on(head, pelvis))
+    hands: list = []
+    order = sorted(rest, key=lambda n: (is_arm_like(ev, n, head, pelvis, trunk_nodes, stature0), tree.dist(pelvis, n)), reverse=True)
+    for n in order:
+        if not hands or set(tree.nodes_on(hands[0], n)) & trunk_nodes:
+            hands.append(n)
+        if len(hands) == 2:
+            break
+    return hands

@@ -1,0 +1,61 @@
+"""Rule 4, the head: of the extremities near the top, the end whose hull fits a head-sized sphere best.
+
+Candidates are the extremities (end points away from the body's centroid, not bumps on the torso) in the
+upper part of the body. Each is scored by how well the hull around it fits a sphere of a head's size, by
+how central it is along the graph (the head is nearer, geodesically, to the hands and feet than they are
+to each other, whatever the pose, whereas "highest end point" fails with the hands overhead), and by its
+end branch's length (a head sits on a neck; fingers and the ridges of a visual hull make short ones).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hullpose.body.curves import sphere_fit
+from hullpose.body.evidence import Evidence
+from hullpose.body.proportions import HEAD_RADIUS
+
+#: In units of the rough stature (:func:`rough_stature`, about a third too long: 26-connected paths
+#: zigzag, arms may be overhead): the radius of the sphere fitted to the hull around a head's end (0.05
+#: ~ 0.068 H: a head's half-breadth, fattened by the hull), and the end-branch length beyond which a
+#: branch counts as a head and neck (0.2 ~ 0.27 H, from the crown to the shoulders' junction).
+HEAD_FIT_RADIUS = 0.05
+HEAD_BRANCH = 0.2
+
+
+def rough_stature(ev: Evidence) -> float:
+    """The longest end-to-end path of the tree / 1.15 (voxels): the scale of rules 4 and 5."""
+    return max(ev.tree.dist(a, b) for a in ev.ends for b in ev.ends) / 1.15
+
+
+def extremities(ev: Evidence, stature0: float) -> list:
+    """End nodes farther than 0.2 ``stature0`` from the hull's centroid (else all of them)."""
+    centre = ev.cues.sub.mean(axis=0)
+    return [n for n in ev.ends if np.linalg.norm(ev.end_point(n) - centre) > 0.2 * stature0] or ev.ends
+
+
+def upper_extremities(ev: Evidence, ends: list) -> list:
+    """Those of ``ends`` in the upper 40 % of their height range."""
+    heights = {n: ev.end_point(n) @ ev.up for n in ends}
+    lo, hi = min(heights.values()), max(heights.values())
+    return [n for n in ends if heights[n] >= hi - 0.4 * (hi - lo)] or ends
+
+
+def head_score(ev: Evidence, n, ends: list, stature0: float) -> float:
+    """How unlike a head end node ``n`` is (lower is better): sphere fit, size, centrality, branch length."""
+    near = ev.cues.surface.within(ev.end_point(n), 2.2 * HEAD_RADIUS * stature0)
+    if len(near) < 10:
+        return np.inf
+    _, r, res = sphere_fit(near.astype(float))
+    size_err = abs(np.log(max(r, 1e-6) / (HEAD_FIT_RADIUS * stature0)))
+    # distances to the other extremities, not counting its own siblings (fingers of one hand)
+    far = [d for d in (ev.tree.dist(n, m) for m in ends if m != n) if d > 0.2 * stature0]
+    centrality = np.mean(far) / stature0 if far else 0.0
+    branch = ev.branch_length(n) / stature0
+    return res / max(r, 1e-6) + size_err + 4.0 * centrality - 4.0 * min(branch, HEAD_BRANCH)
+
+
+def find_head(ev: Evidence, ends: list, stature0: float):
+    """Rule 4: the end node of the head among ``ends`` (the extremities)."""
+    scores = {n: head_score(ev, n, ends, stature0) for n in upper_extremities(ev, ends)}
+    return min(scores, key=scores.get)

@@ -1,0 +1,211 @@
+"""The trunk: the head-to-pelvis curve, the neck at its thinnest, the head's centre, shoulders, hips.
+
+The skeleton's arm and leg branches join the trunk at its medial axis, not at the joints, so the
+shoulders come from the hull's cross-section at shoulder height, and the hips from a rigid trunk and
+pelvis; chest and pelvis are the midpoints of the shoulders and of the hips (the model's definition).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+from hullpose.body.curves import point_at, resample
+from hullpose.body.evidence import Estimate, Evidence
+from hullpose.body.proportions import HIP_HALF_SEPARATION, TRUNK
+from hullpose.io.keypoints import INDEX
+
+#: Shoulder-joint geometry as fractions of stature: the joint centres lie this far below the middle of
+#: the neck (Drillis & Contini: shoulder height 0.818 H, neck ~0.88 H)...
+SHOULDER_DROP = 0.07
+#: ...at most this far from the midline (half the biacromial breadth, 0.129 H, plus soft tissue)...
+SHOULDER_HALF_WIDTH = 0.135
+#: ...and this far inside the outer surface of the shoulder (the deltoid's thickness), at the depth of
+#: the section's outer part within this of the torso's middle (the chest's half-depth, ~0.07 H, and a
+#: margin).
+SHOULDER_INSET = 0.03
+SHOULDER_HALF_DEPTH = 0.08
+#: The pelvis's cross-section for :func:`centre_front_to_back`: a slab this thick (fraction of stature,
+#: either side of the hips' midpoint), between the two hip joints, and at most this far in front of or
+#: behind the midpoint (the hip's depth is about 0.2 H: the hull there, not a hand held before it).
+PELVIS_SLAB = 0.015
+PELVIS_HALF_DEPTH = 0.12
+
+
+@dataclass
+class Trunk:
+    """The trunk's smoothed curve from the head's end to the pelvis node (voxels), and where the chest is."""
+
+    curve: np.ndarray
+    arc: np.ndarray
+    chest_s: float  # arc length of the chest: the mean of the arms' attachments, else 35 % of the way
+    attach: list  # per hand, the trunk node its arm leaves from
+
+    @property
+    def pelvis(self) -> np.ndarray:
+        return self.curve[-1]
+
+    @property
+    def chest(self) -> np.ndarray:
+        return point_at(self.curve, self.arc, self.chest_s)
+
+
+def trace_trunk(ev: Evidence, head, pelvis, hands: list) -> Trunk:
+    """The trunk's curve and the nodes where the arms of ``hands`` leave it."""
+    tree = ev.tree
+    curve, arc = resample(ev.curve(tree.path(head, pelvis))[0], 1.0, ev.smooth)
+    attach = []
+    for h in hands:
+        on_trunk = set(tree.nodes_on(head, pelvis))
+        attach.append([n for n in tree.nodes_on(head, h) if n in on_trunk][-1])
+    chest_s = float(np.mean([tree.dist(head, a) for a in attach])) if attach else 0.35 * arc[-1]
+    return Trunk(curve, arc, chest_s, attach)
+
+
+def find_neck(ev: Evidence, trunk: Trunk, H: float) -> tuple[np.ndarray, float]:
+    """The neck: the thinnest place of the trunk between a quarter of the way to the chest and the chest.
+
+    The hull's radius along the trunk is smoothed (the curve has one point per voxel), so that a notch a
+    ragged mask cut into the hull is not the neck. Returns the point and its confidence.
+    """
+    r = gaussian_filter1d(ev.cues.surface.nearest_distance(trunk.curve).astype(float), 0.015 * H, mode="nearest")
+    win = (trunk.arc >= 0.25 * trunk.chest_s) & (trunk.arc <= 0.95 * trunk.chest_s)
+    if win.any():
+        i = np.flatnonzero(win)[np.argmin(r[win])]
+        return trunk.curve[i], 0.9
+    return point_at(trunk.curve, trunk.arc, 0.6 * trunk.chest_s), 0.5
+
+
+def head_centre(sub: np.ndarray, neck: np.ndarray, top: np.ndarray, H: float) -> tuple[np.ndarray, float]:
+    """The head: the centroid of the hull beyond the plane through the neck's middle, across the neck ->
+    head-end (``top``) direction, within a head's reach of that axis (so that a hand held to the head or
+    the top of a raised shoulder does not count).
+
+    The model's head lies above the skull base, but a plane through the skull base (a little above the
+    neck's middle) cuts off the jaw, which hangs below it in front: that centroid sat 17 mm above the true
+    one on the clean captures, this one 2 mm. (Both sit ~40 mm behind it, as does the hull's own centroid
+    around the true centre: the hull's excess.)
+    """
+    axis = top - neck
+    if np.linalg.norm(axis) > 1e-9:
+        axis /= np.linalg.norm(axis)
+        rel = sub - neck
+        along = rel @ axis
+        across = np.linalg.norm(rel - along[:, None] * axis, axis=1)
+        m = (along > 0) & (along < 0.25 * H) & (across < 0.09 * H)
+    else:
+        m = np.zeros(len(sub), bool)
+    if m.sum() >= 5:
+        return sub[m].mean(axis=0), 0.9
+    return top, 0.5
+
+
+def shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.ndarray, H: float):
+    """Left and right shoulder-joint centres from the hull's cross-section at shoulder height.
+
+    An arm hanging by the body merges with the torso in the hull, so its branch leaves the arm near the
+    elbow and says nothing about the shoulder. The section is a thin slab perpendicular to the trunk
+    (pelvis -> neck) at the shoulder joints' height; on each side the joint lies a deltoid's thickness
+    inside the section's outer edge (capped at the shoulder's half-width, for arms held out sideways), at
+    the median depth of the section's outer part on that side, leaving out what lies beyond the chest's
+    front or back. Returns None when the slab is empty.
+    """
+    t = neck - pelvis
+    if np.linalg.norm(t) < 1e-9:
+        return None
+    t = t / np.linalg.norm(t)
+    rp = right - (right @ t) * t
+    if np.linalg.norm(rp) < 1e-9:
+        return None
+    rp /= np.linalg.norm(rp)
+    fp = np.cross(t, rp)
+    centre = neck - SHOULDER_DROP * H * t
+    rel = sub - centre
+    h, x, y = rel @ t, rel @ rp, rel @ fp
+    slab = (np.abs(h) < 0.025 * H) & (np.abs(y) < 0.15 * H) & (np.abs(x) < 0.3 * H)
+    if not slab.any():
+        return None
+    edge_all = float(np.percentile(np.abs(x[slab]), 98))
+    inner = slab & (np.abs(x) < 0.5 * min(edge_all, SHOULDER_HALF_WIDTH * H))
+    torso_depth = float(np.median(y[inner])) if inner.any() else 0.0
+    out = []
+    for sign in (-1.0, 1.0):  # the person's left is -right
+        side = slab & (sign * x > 0)
+        if side.sum() < 5:
+            return None
+        out.append(_shoulder(centre, x, y, side, sign, torso_depth, H, rp, fp))
+    return out
+
+
+def _shoulder(centre, x, y, side, sign: float, torso_depth: float, H: float, rp, fp) -> np.ndarray:
+    """One shoulder of the section around ``centre``: inset from its outer edge, at its outer part's depth."""
+    edge = min(float(np.percentile(sign * x[side], 98)), SHOULDER_HALF_WIDTH * H)
+    lateral = max(edge - SHOULDER_INSET * H, 0.0)
+    # the section's depth on that side, from its outer half but not from what lies beyond the chest's
+    # front or back (an arm held forward at shoulder height, waving, is no shoulder)
+    near = side & (sign * x > 0.5 * edge) & (np.abs(y - torso_depth) < SHOULDER_HALF_DEPTH * H)
+    if not near.any():
+        near = side & (sign * x > 0.5 * edge)
+    depth = float(np.median(y[near])) if near.any() else 0.0
+    return centre + sign * lateral * rp + depth * fp
+
+
+def centre_front_to_back(sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray, lateral: np.ndarray, H: float) -> np.ndarray:
+    """The hips' midpoint moved, front to back, to the centre of the hull's cross-section there.
+
+    The thigh branches it comes from lean into the thighs (a walker's swing leg, a kicker's raised one):
+    on the clean shared captures the midpoint lay 40-55 mm in front of the true one, while the hull's
+    own cross-section centre at that height lies 5-30 mm in front of it. Left-right and up-down stay.
+    """
+    half_width = float(np.linalg.norm(lateral))
+    forward = np.cross(trunk_dir, lateral)
+    if half_width < 1e-9 or np.linalg.norm(forward) < 1e-9:
+        return mid
+    forward /= np.linalg.norm(forward)
+    rel = sub - mid
+    depth = rel @ forward
+    near = (np.abs(rel @ trunk_dir) < PELVIS_SLAB * H) & (np.abs(rel @ lateral) < half_width**2) & (np.abs(depth) < PELVIS_HALF_DEPTH * H)
+    if near.sum() < 10:
+        return mid
+    return mid + float(depth[near].mean()) * forward
+
+
+def rigid_pelvis(est: Estimate, sub: np.ndarray, right: np.ndarray, H: float) -> None:
+    """Hips from a rigid trunk and pelvis, in place.
+
+    The thigh-axis extrapolations are noisy (a thigh branch bends into the torso's medial axis, and the
+    stature scales their length), the trunk is rigid: the hips' midpoint moves by half the difference
+    between it and the point a trunk's length below the shoulders' midpoint. The pelvis is rigid too: the
+    hips lie a fixed distance apart across the trunk, to the person's left and right. Where a thigh lies
+    folded onto its shank (a deep squat) its branch says little about the hip, and the two extrapolations
+    can even cross the midline.
+    """
+    if not est.found("left_hip", "right_hip", "left_shoulder", "right_shoulder"):
+        return
+    lh, rh = est["left_hip"], est["right_hip"]
+    hips_mid, shoulders_mid = (lh + rh) / 2, (est["left_shoulder"] + est["right_shoulder"]) / 2
+    axis = shoulders_mid - hips_mid
+    if np.linalg.norm(axis) <= 1e-9:
+        return
+    shift = 0.5 * (shoulders_mid - TRUNK * H * axis / np.linalg.norm(axis) - hips_mid)
+    mid = (lh + rh) / 2 + shift
+    trunk_dir = axis / np.linalg.norm(axis)
+    lateral = -right - (-right @ trunk_dir) * trunk_dir
+    if np.linalg.norm(lateral) > 1e-9:
+        lateral *= HIP_HALF_SEPARATION * H / np.linalg.norm(lateral)
+        mid = centre_front_to_back(sub, mid, trunk_dir, lateral, H)
+        est.pos[INDEX["left_hip"]], est.pos[INDEX["right_hip"]] = mid + lateral, mid - lateral
+    else:
+        est.pos[INDEX["left_hip"]] += shift
+        est.pos[INDEX["right_hip"]] += shift
+
+
+def midpoints(est: Estimate, trunk: Trunk) -> None:
+    """Chest and pelvis: the midpoints of the shoulders and of the hips, else the trunk's (confidence 0.4)."""
+    for mid, (a, b), fallback in (("chest", ("left_shoulder", "right_shoulder"), trunk.chest), ("pelvis", ("left_hip", "right_hip"), trunk.pelvis)):
+        if est.found(a) and est.found(b):
+            est.set(mid, (est[a] + est[b]) / 2, min(est.confidence(a), est.confidence(b)))
+        else:
+            est.set(mid, fallback, 0.4)
