@@ -45,3 +45,13 @@ def test_an_empty_surface_is_infinitely_far():
     index = SurfaceIndex(np.zeros((0, 3), np.int64))
     assert np.all(np.isinf(index.nearest_distance(np.zeros((3, 3)))))
     assert len(index.within(np.zeros(3), 5.0)) == 0
+
+
+@pytest.mark.parametrize("shape", [(9, 11, 13), (8, 8, 8), (3, 5, 17), (1, 1, 1)])
+def test_subsample_is_the_even_voxels_in_c_order(shape):
+    from hullpose.body.cues import surface_and_subsample
+
+    occ = np.random.default_rng(sum(shape)).random(shape) < 0.6
+    surf, sub = surface_and_subsample(occ)
+    np.testing.assert_array_equal(sub, np.argwhere(occ[::2, ::2, ::2]) * 2)
+    np.testing.assert_array_equal(surf, surface_voxels(occ))

@@ -11,13 +11,20 @@ import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
-from hullpose.skeleton.graph import SkeletonGraph, voxel_indices
+from hullpose.skeleton.graph import SkeletonGraph
 
 
 def surface_voxels(occ: np.ndarray) -> np.ndarray:
     """Indices (N, 3) of occupied voxels with a 6-neighbour outside (the grid's faces count as outside), in C order."""
-    o = np.ascontiguousarray(occ, dtype=bool)
-    return _surface_kernel(o.view(np.uint8), int(np.count_nonzero(o)))
+    return surface_and_subsample(occ)[0]
+
+
+def surface_and_subsample(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hull's surface voxels (see :func:`surface_voxels`) and its voxels at even indices along every
+    axis (the grid subsampled by 2, in full-grid indices), both (N, 3) in C order."""
+    o = np.ascontiguousarray(occ, dtype=bool).view(np.uint8)
+    n = int(np.count_nonzero(o))
+    return _surface_kernel(o, n), _subsample_kernel(o, n)
 
 
 # One pass in numba over the grid instead of six shifted whole-grid ANDs and a flatnonzero: 4.6 ms
@@ -38,6 +45,22 @@ def _surface_kernel(o: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no
                     or not o[x, y - 1, z] or not o[x, y + 1, z]
                     or not o[x, y, z - 1] or not o[x, y, z + 1]
                 ):
+                    out[n, 0], out[n, 1], out[n, 2] = x, y, z
+                    n += 1
+    return out[:n].copy()
+
+
+# The voxels at even indices without copying the strided view first (np.flatnonzero of
+# occ[::2, ::2, ::2] and unravel_index: 0.6 ms on walk's hull; this 0.1-0.2 ms); the same order.
+@numba.njit(cache=True, boundscheck=False)
+def _subsample_kernel(o: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
+    X, Y, Z = o.shape
+    out = np.empty((min(n_occupied, ((X + 1) // 2) * ((Y + 1) // 2) * ((Z + 1) // 2)), 3), np.int64)
+    n = 0
+    for x in range(0, X, 2):
+        for y in range(0, Y, 2):
+            for z in range(0, Z, 2):
+                if o[x, y, z]:
                     out[n, 0], out[n, 1], out[n, 2] = x, y, z
                     n += 1
     return out[:n].copy()
@@ -199,8 +222,19 @@ class HullCues:
 
     @classmethod
     def of(cls, hull_occupancy: np.ndarray, skeleton_points: np.ndarray) -> "HullCues":
-        surface = SurfaceIndex(surface_voxels(hull_occupancy))
-        return cls(surface, surface.nearest_distance(skeleton_points), voxel_indices(hull_occupancy[::2, ::2, ::2]) * 2)
+        surf, sub = surface_and_subsample(hull_occupancy)
+        surface = SurfaceIndex(surf)
+        return cls(surface, surface.nearest_distance(skeleton_points), sub)
+
+
+def points_near(points: np.ndarray, centre: np.ndarray, reach: float) -> np.ndarray:
+    """The rows of ``points`` (in their order) within ``reach`` of ``centre`` along every axis.
+
+    A cheap first cut before the exact tests of a body part's region (a slab, a cylinder), which then
+    run on a few thousand hull voxels instead of all of them (30,000-60,000 at grid height 256).
+    """
+    c = np.asarray(centre, dtype=np.float64)
+    return _gather_in_box(points, c - reach, c + reach)
 
 
 @numba.njit(cache=True)
@@ -208,6 +242,19 @@ def _in_box(points, lo, hi):  # pragma: no cover - compiled
     out = np.empty(points.shape[0], np.bool_)
     for i in range(points.shape[0]):
         out[i] = lo[0] <= points[i, 0] <= hi[0] and lo[1] <= points[i, 1] <= hi[1] and lo[2] <= points[i, 2] <= hi[2]
+    return out
+
+
+@numba.njit(cache=True)
+def _gather_in_box(points, lo, hi):  # pragma: no cover - compiled
+    """The rows of ``points`` inside the box, in order (a boolean mask and fancy indexing took 0.3 ms)."""
+    keep = _in_box(points, lo, hi)
+    out = np.empty((keep.sum(), 3), points.dtype)
+    n = 0
+    for i in range(points.shape[0]):
+        if keep[i]:
+            out[n, 0], out[n, 1], out[n, 2] = points[i, 0], points[i, 1], points[i, 2]
+            n += 1
     return out
 
 

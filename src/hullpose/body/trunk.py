@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from hullpose.body.cues import points_near
 from hullpose.body.curves import point_at, resample
 from hullpose.body.evidence import Estimate, Evidence
 from hullpose.body.proportions import HIP_HALF_SEPARATION, TRUNK
@@ -89,6 +90,7 @@ def head_centre(sub: np.ndarray, neck: np.ndarray, top: np.ndarray, H: float) ->
     around the true centre: the hull's excess.)
     """
     axis = top - neck
+    sub = points_near(sub, neck, 0.27 * H)  # the region below lies within 0.266 H of the neck
     if np.linalg.norm(axis) > 1e-9:
         axis /= np.linalg.norm(axis)
         rel = sub - neck
@@ -122,7 +124,7 @@ def shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.n
     rp /= np.linalg.norm(rp)
     fp = np.cross(t, rp)
     centre = neck - SHOULDER_DROP * H * t
-    rel = sub - centre
+    rel = points_near(sub, centre, 0.34 * H) - centre  # the slab below lies within 0.337 H of its centre
     h, x, y = rel @ t, rel @ rp, rel @ fp
     slab = (np.abs(h) < 0.025 * H) & (np.abs(y) < 0.15 * H) & (np.abs(x) < 0.3 * H)
     if not slab.any():
@@ -164,7 +166,7 @@ def centre_front_to_back(sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray
     if half_width < 1e-9 or np.linalg.norm(forward) < 1e-9:
         return mid
     forward /= np.linalg.norm(forward)
-    rel = sub - mid
+    rel = points_near(sub, mid, (PELVIS_SLAB + PELVIS_HALF_DEPTH) * H + half_width) - mid  # the slab below fits in that box
     depth = rel @ forward
     near = (np.abs(rel @ trunk_dir) < PELVIS_SLAB * H) & (np.abs(rel @ lateral) < half_width**2) & (np.abs(depth) < PELVIS_HALF_DEPTH * H)
     if near.sum() < 10:
