@@ -145,14 +145,12 @@ def _d2(q, points, j):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always")
-def _box_d2(q, lo, i, j, l, cell):  # pragma: no cover - compiled
-    """Squared distance from q to the voxels of cell (i, j, l)."""
-    out = 0.0
-    for axis, c in ((0, i), (1, j), (2, l)):
-        a = lo[axis] + c * cell
-        d = max(a - q[axis], q[axis] - (a + cell - 1), 0.0)
-        out += d * d
-    return out
+def _axis_d2(v, lo, dim, cell, out):  # pragma: no cover - compiled
+    """Squared distance from coordinate v to the voxels of each cell along one axis, into out[:dim]."""
+    for c in range(dim):
+        a = lo + c * cell
+        d = max(a - v, v - (a + cell - 1), 0.0)
+        out[c] = d * d
 
 
 @numba.njit(cache=True)
@@ -161,9 +159,13 @@ def _nearest(queries, points, order, starts, lo, dims, cell):  # pragma: no cove
     if points.shape[0] == 0:
         return out
     kmax = max(dims[0], max(dims[1], dims[2]))
+    dx, dy, dz = np.empty(dims[0]), np.empty(dims[1]), np.empty(dims[2])
     for m in range(queries.shape[0]):
         q = queries[m]
         ci, cj, ck = _cell_of(q[0], lo[0], dims[0], cell), _cell_of(q[1], lo[1], dims[1], cell), _cell_of(q[2], lo[2], dims[2], cell)
+        _axis_d2(q[0], lo[0], dims[0], cell, dx)
+        _axis_d2(q[1], lo[1], dims[1], cell, dy)
+        _axis_d2(q[2], lo[2], dims[2], cell, dz)
         best = np.inf
         # the previous query's answer bounds this one (triangle inequality; skeleton voxels come in runs
         # of neighbours), so cells farther than that are skipped from the start
@@ -179,11 +181,12 @@ def _nearest(queries, points, order, starts, lo, dims, cell):  # pragma: no cove
             for i in range(max(ci - k, 0), min(ci + k, dims[0] - 1) + 1):
                 for j in range(max(cj - k, 0), min(cj + k, dims[1] - 1) + 1):
                     edge = abs(i - ci) == k or abs(j - cj) == k
+                    dij = dx[i] + dy[j]
                     for l in range(max(ck - k, 0), min(ck + k, dims[2] - 1) + 1):
                         if not (edge or abs(l - ck) == k):
                             continue  # the cells of ring k only
-                        if _box_d2(q, lo, i, j, l, cell) > min(best, bound):
-                            continue
+                        if dij + dz[l] > min(best, bound):
+                            continue  # no point of that cell can be nearer
                         c = (i * dims[1] + j) * dims[2] + l
                         for s in range(starts[c], starts[c + 1]):
                             d = _d2(q, points, order[s])
@@ -285,6 +288,6 @@ class PartCentroids:
         p = self.sg.points[sel]
         sub = self.cues.sub
         margin = min(self.reach, 2.0 * float(self.cues.radius[sel].max()) + 0.02 * self.stature)
-        cand = sub[_in_box(sub, p.min(axis=0) - margin, p.max(axis=0) + margin)]
+        cand = _gather_in_box(sub, p.min(axis=0) - margin, p.max(axis=0) + margin)
         m = np.isin(self.keep_vox[self.owner_tree.query(cand, k=1)[1]], sel) if len(cand) else np.zeros(0, bool)
         return cand[m].mean(axis=0) if m.sum() >= 5 else None
