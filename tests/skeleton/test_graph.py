@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hullpose import thin
-from hullpose.skeleton.graph import build_graph, skeleton_components
+from hullpose.skeleton.graph import build_graph, neighbour_lists, path_length, skeleton_components, voxel_indices
 from hullpose.skeleton.simplify import LoopCuts, break_loops, keep_largest_component, merge_close_junctions, normalise_orientation, prune_short_branches, simplify
 
 
@@ -52,6 +52,78 @@ def test_closed_ring_is_a_self_loop():
     assert sg.graph.number_of_nodes() == 1
     (u, v, d), = sg.graph.edges(data=True)
     assert u == v and 34 <= d["length"] <= 40  # corners cut diagonally by the thinning
+
+
+def _voxels(shape, points):
+    vol = np.zeros(shape, bool)
+    vol[tuple(np.array(points).T)] = True
+    return vol
+
+
+def test_voxel_indices_are_argwhere():
+    mask = np.random.default_rng(0).random((7, 9, 13)) < 0.05  # 819 voxels: not whole 8-byte words
+    for m in (mask, mask.astype(float), mask.transpose(2, 0, 1), mask[1:]):
+        assert np.array_equal(voxel_indices(m), np.argwhere(m))
+    assert voxel_indices(np.zeros((4, 0, 3), bool)).shape == (0, 3)
+
+
+def test_neighbour_lists_are_the_26_neighbours_in_index_order():
+    mask = np.random.default_rng(1).random((6, 7, 8)) < 0.3  # voxels on the grid's faces too
+    pts, nbrs = neighbour_lists(mask)
+    assert np.array_equal(pts, np.argwhere(mask))
+    near = np.abs(pts[:, None, :] - pts[None, :, :]).max(axis=2) == 1
+    assert nbrs == [np.flatnonzero(row).tolist() for row in near]
+    assert all(type(w) is int for n in nbrs for w in n)
+
+
+def test_adjacent_junction_voxels_are_one_node_at_their_mean():
+    # two adjacent voxels with two branches each: one junction of two voxels, four ends
+    a, b = (5, 5, 2), (6, 5, 2)
+    branches = [(x + sx * t, 5 + sy * t, 2) for x, sx in ((5, -1), (6, 1)) for sy in (-1, 1) for t in range(1, 5)]
+    sg = build_graph(_voxels((12, 12, 5), [a, b] + branches))
+    g = sg.graph
+    assert [d["kind"] for _, d in g.nodes(data=True)] == ["junction", "end", "end", "end", "end"]
+    junction = g.nodes[0]
+    assert [tuple(sg.points[v]) for v in junction["voxels"]] == [a, b]
+    assert junction["pos"].tolist() == [5.5, 5.0, 2.0]
+    assert sorted(g.edges()) == [(0, 1), (0, 2), (0, 3), (0, 4)]
+    assert all(d["length"] == pytest.approx(4 * np.sqrt(2)) for _, _, d in g.edges(data=True))
+
+
+def test_node_ids_junctions_then_ends_and_isolated_voxels_then_loops():
+    # an octagon: each voxel has two neighbours, so no node on it
+    ring = [(1, 0, 1), (2, 0, 1), (3, 1, 1), (3, 2, 1), (2, 3, 1), (1, 3, 1), (0, 2, 1), (0, 1, 1)]
+    line = [(6, y, 1) for y in range(1, 6)]
+    sg = build_graph(_voxels((10, 8, 3), ring + line + [(8, 7, 2)]))
+    g = sg.graph
+    assert [d["kind"] for _, d in g.nodes(data=True)] == ["end", "end", "isolated", "loop"]
+    at = [tuple(sg.points[d["voxels"][0]]) for _, d in g.nodes(data=True)]
+    assert at == [(6, 1, 1), (6, 5, 1), (8, 7, 2), (0, 1, 1)]  # the loop's node last, though its voxel comes first
+    assert list(g.edges(keys=True)) == [(0, 1, 0), (3, 3, 0)]
+    loop = g.edges[3, 3, 0]
+    assert loop["path"][0] == loop["path"][-1] == g.nodes[3]["voxels"][0] and len(loop["path"]) == 9
+    assert loop["length"] == pytest.approx(4 + 4 * np.sqrt(2))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_edges_cover_each_path_voxel_once_from_the_lower_node(seed):
+    rng = np.random.default_rng(seed)
+    vol = np.zeros((40, 40, 40), bool)
+    for _ in range(6):  # thick sticks: skeletons with many junctions, some close together
+        a, b = rng.uniform(4, 36, 3), rng.uniform(4, 36, 3)
+        for p in np.rint(a + np.linspace(0, 1, 80)[:, None] * (b - a)).astype(int):
+            vol[tuple(slice(max(c - 2, 0), c + 2) for c in p)] = True
+    sg = build_graph(thin(vol))
+    g = sg.graph
+    assert list(g.nodes) == list(range(g.number_of_nodes()))
+    in_node = [v for _, d in g.nodes(data=True) for v in d["voxels"]]
+    inner = [v for _, _, d in g.edges(data=True) for v in d["path"][1:-1]]
+    assert sorted(in_node + inner) == list(range(len(sg.points)))  # every voxel once
+    for u, v, d in g.edges(data=True):
+        path = d["path"]
+        assert u <= v and path[0] in g.nodes[u]["voxels"] and path[-1] in g.nodes[v]["voxels"]
+        assert all(b in sg.neighbours[a] for a, b in zip(path, path[1:]))
+        assert type(d["length"]) is float and d["length"] == path_length(sg.path_points(path))
 
 
 def test_prune_removes_short_spur_and_dissolves_its_junction():
