@@ -56,7 +56,10 @@ def path_length(points: np.ndarray) -> float:
     """Length of a polyline (M, 3)."""
     if len(points) < 2:
         return 0.0
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    # the arithmetic of np.linalg.norm(np.diff(points, axis=0), axis=1).sum(), without the wrappers'
+    # overhead (6.6 -> 3.6 us for a typical edge; it runs a few hundred times per frame)
+    d = points[1:] - points[:-1]
+    return float(np.sqrt(np.add.reduce(d * d, axis=1)).sum())
 
 
 def voxel_indices(mask: np.ndarray) -> np.ndarray:
