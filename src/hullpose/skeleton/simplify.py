@@ -26,49 +26,151 @@ import numpy as np
 from hullpose.skeleton.graph import SkeletonGraph, path_length
 
 
+def _degree(g: nx.MultiGraph, n) -> int:
+    """``g.degree(n)`` (a loop counts twice), read off the adjacency: the view costs twice as much."""
+    nbrs = g._adj[n]
+    return sum(map(len, nbrs.values())) + (len(nbrs[n]) if n in nbrs else 0)
+
+
+def _edges(g: nx.MultiGraph):
+    """``g.edges(keys=True, data=True)``, in its order, read off the adjacency: 3x faster than the view."""
+    seen = set()
+    for u, nbrs in g._adj.items():
+        for v, kd in nbrs.items():
+            if v not in seen:
+                for k, d in kd.items():
+                    yield u, v, k, d
+        seen.add(u)
+
+
+def _edge_data(g: nx.MultiGraph, u, v, k) -> dict | None:
+    """The attributes of edge (u, v, k), or None if there is no such edge."""
+    return g._adj.get(u, {}).get(v, {}).get(k)
+
+
 def oriented_path(g: nx.MultiGraph, u, v, key) -> list[int]:
     """The voxel path of edge (u, v, key) running from u to v."""
-    d = g.edges[u, v, key]
+    d = g._adj[u][v][key]
     path = d["path"]
     if u == v:
         return list(path)
     return list(path) if d.get("start", min(u, v)) == u else list(path)[::-1]
 
 
-def _add_path_edge(sg: SkeletonGraph, u, v, path: list[int]) -> None:
-    """Add an edge whose path runs from u to v (``start`` records the orientation)."""
-    sg.graph.add_edge(u, v, path=path, length=path_length(sg.path_points(path)), start=u)
+def _add_path_edge(sg: SkeletonGraph, u, v, path: list[int], measure: bool = True):
+    """Add an edge whose path runs from u to v (``start`` records the orientation); returns its key.
+
+    Unless ``measure``, its length is None until the caller measures it (see :func:`_remove_branches`)."""
+    length = path_length(sg.path_points(path)) if measure else None
+    return sg.graph.add_edge(u, v, path=path, length=length, start=u)
 
 
 def normalise_orientation(sg: SkeletonGraph) -> None:
     """Record each edge's orientation explicitly (build_graph stores paths from the lower node id)."""
-    for u, v, k, d in sg.graph.edges(keys=True, data=True):
+    for u, v, k, d in _edges(sg.graph):
         d.setdefault("start", min(u, v))
+
+
+def _join_at(sg: SkeletonGraph, n, measure: bool = True) -> tuple | None:
+    """Join the two edges of a degree-2 node into one edge (the node disappears). Returns the new edge
+    (a, b, key), or None if ``n`` is gone, has another degree or a loop. See :func:`_add_path_edge`
+    for ``measure``."""
+    g = sg.graph
+    nbrs = g._adj.get(n)
+    if nbrs is None or n in nbrs or sum(map(len, nbrs.values())) != 2:
+        return None
+    (a, ka), (b, kb) = [(w, k) for w, kd in nbrs.items() for k in kd]
+    p1 = oriented_path(g, a, n, ka)
+    p2 = oriented_path(g, n, b, kb)
+    g.remove_node(n)  # with its two edges
+    return a, b, _add_path_edge(sg, a, b, p1 + p2[1:], measure)
 
 
 def dissolve(sg: SkeletonGraph, n) -> bool:
     """Join the two edges of a degree-2 node into one edge (the node disappears). Returns True if done."""
-    g = sg.graph
-    if n not in g or g.degree(n) != 2 or g.number_of_edges(n, n) > 0:
-        return False
-    (a, _, ka), (b, _, kb) = [(w, n, k) for _, w, k in g.edges(n, keys=True)]
-    p1 = oriented_path(g, a, n, ka)
-    p2 = oriented_path(g, n, b, kb)
-    g.remove_edge(a, n, ka)
-    g.remove_edge(n, b, kb)
-    g.remove_node(n)
-    _add_path_edge(sg, a, b, p1 + p2[1:])
-    return True
+    return _join_at(sg, n) is not None
 
 
 def dissolve_all(sg: SkeletonGraph) -> None:
+    """Dissolve every degree-2 node but the end points."""
     for n in list(sg.graph.nodes):
-        if sg.graph.nodes.get(n, {}).get("kind") != "end":
-            dissolve(sg, n)
+        if sg.graph._node.get(n, {}).get("kind") != "end":
+            _join_at(sg, n)
 
 
 def node_radius(sg: SkeletonGraph, n, radius: np.ndarray) -> float:
-    return float(radius[sg.graph.nodes[n]["voxels"]].max())
+    """The largest hull radius over a node's voxels."""
+    return float(radius[sg.graph._node[n]["voxels"]].max())
+
+
+def _end_branches(g: nx.MultiGraph, edges, protected) -> list[tuple]:
+    """The edges among ``edges`` (u, v, key, data) from a junction to an end point not ``protected``, as
+    (length, end, junction, key), in the order given."""
+    adj = g._adj
+    out = []
+    for u, v, k, d in edges:
+        if u == v:
+            continue
+        # an end point's one edge is this one (read off the adjacency: a degree costs more)
+        if len(adj[u]) == 1 and len(adj[u][v]) == 1:
+            end, junction = u, v
+        elif len(adj[v]) == 1 and len(adj[v][u]) == 1:
+            end, junction = v, u
+        else:
+            continue
+        if _degree(g, junction) >= 3 and end not in protected:
+            out.append((d["length"], end, junction, k))
+    return out
+
+
+def _junction_radii(sg: SkeletonGraph, nodes, radius: np.ndarray, known: dict) -> None:
+    """Add to ``known`` the :func:`node_radius` of each of ``nodes`` it lacks, in one numpy call (one
+    per node took 3.5 us, as long as the rest of a scan of all edges)."""
+    missing = [n for n in dict.fromkeys(nodes) if n not in known]
+    if missing:
+        voxels = [sg.graph._node[n]["voxels"] for n in missing]
+        starts = np.cumsum([0] + [len(v) for v in voxels[:-1]])
+        largest = np.maximum.reduceat(radius[[i for v in voxels for i in v]], starts)
+        known.update(zip(missing, largest.tolist()))
+
+
+def _short_branches(sg: SkeletonGraph, edges, min_length: float, radius: np.ndarray | None, protected, radius_at: dict) -> list[tuple]:
+    """The end branches among ``edges`` (u, v, key, data) shorter than ``min_length`` plus the radius at
+    their junction, as (excess, end, junction, key), in the order given. ``radius_at`` caches the
+    junctions' radii (their voxels stay while branches are pruned)."""
+    branches = _end_branches(sg.graph, edges, protected)
+    if radius is not None:
+        _junction_radii(sg, [b[2] for b in branches], radius, radius_at)
+    out = []
+    for length, end, junction, k in branches:
+        excess = length - (radius_at[junction] if radius is not None else 0.0)
+        if excess < min_length:
+            out.append((excess, end, junction, k))
+    return out
+
+
+def _remove_branches(sg: SkeletonGraph, cand: list[tuple]) -> tuple[int, list[tuple]]:
+    """Remove the branches ``cand`` (see :func:`_short_branches`) shortest first, ties in the order given,
+    skipping any that an earlier removal changed. Returns how many went, and the edges (a, b, key, data)
+    that dissolving their junctions made.
+
+    Those edges are measured at the end of the pass, when their lengths are first read: 40% of them
+    are joined into another edge before that.
+    """
+    g = sg.graph
+    removed, made = 0, []
+    for _, end, junction, k in sorted(cand, key=lambda c: c[0]):
+        if _edge_data(g, end, junction, k) is None or _degree(g, end) != 1 or _degree(g, junction) < 3:
+            continue  # gone with an earlier removal in this pass
+        g.remove_node(end)  # with its one edge
+        joined = _join_at(sg, junction, measure=False)
+        if joined is not None:
+            made.append(joined)
+        removed += 1
+    made = [(a, b, k, d) for a, b, k in made if (d := _edge_data(g, a, b, k)) is not None]
+    for *_, d in made:
+        d["length"] = path_length(sg.path_points(d["path"]))
+    return removed, made
 
 
 def prune_short_branches(sg: SkeletonGraph, min_length: float, radius: np.ndarray | None = None, protected=()) -> int:
@@ -78,50 +180,41 @@ def prune_short_branches(sg: SkeletonGraph, min_length: float, radius: np.ndarra
     once the junction is dissolved: each pass sorts the short branches and removes them in that order,
     skipping any that an earlier removal changed; passes repeat until none is left. Returns the number
     of branches removed.
+
+    Only the first pass looks at every edge. A removal lowers the degree of its junction alone, which
+    stays a junction or is dissolved, and joining two edges changes no degree: so the next pass's short
+    branches are among the edges that dissolving made (rescanning all edges per pass was 40% of the
+    rules' time). When two of those are equally short, their order is that of a scan of all edges, so
+    the pass scans all edges.
     """
     g = sg.graph
-    removed = 0
-    while True:
-        cand = []
-        for u, v, k, d in g.edges(keys=True, data=True):
-            if u == v:
-                continue
-            du, dv = g.degree(u), g.degree(v)
-            if (du == 1) == (dv == 1) or max(du, dv) < 3:
-                continue  # only branches from a junction to an end point
-            end, junction = (u, v) if du == 1 else (v, u)
-            if end in protected:
-                continue
-            r = node_radius(sg, junction, radius) if radius is not None else 0.0
-            excess = d["length"] - r
-            if excess < min_length:
-                cand.append((excess, end, junction, k))
-        if not cand:
-            return removed
-        for _, end, junction, k in sorted(cand, key=lambda c: c[0]):
-            if not g.has_edge(end, junction, k) or g.degree(end) != 1 or g.degree(junction) < 3:
-                continue  # changed by an earlier removal in this pass: the next pass looks again
-            g.remove_edge(end, junction, k)
-            g.remove_node(end)
-            dissolve(sg, junction)
-            removed += 1
+    removed, radius_at = 0, {}
+    cand = _short_branches(sg, _edges(g), min_length, radius, protected, radius_at)
+    while cand:
+        n, made = _remove_branches(sg, cand)
+        removed += n
+        cand = _short_branches(sg, made, min_length, radius, protected, radius_at)
+        if len({c[0] for c in cand}) < len(cand):
+            cand = _short_branches(sg, _edges(g), min_length, radius, protected, radius_at)
+    return removed
 
 
 def contract_link(sg: SkeletonGraph, u, v, k) -> None:
     """Contract edge ``(u, v, k)``: node ``v`` joins junction ``u`` (its voxels and the edge's), and v's
     other edges now end at ``u``."""
     g = sg.graph
-    path = g.edges[u, v, k]["path"]
+    path = g._adj[u][v][k]["path"]
     g.remove_edge(u, v, k)
-    voxels = list(dict.fromkeys(g.nodes[u]["voxels"] + g.nodes[v]["voxels"] + list(path)))
-    for _, w, kw in list(g.edges(v, keys=True)):
-        p = oriented_path(g, v, w, kw) if w != v else list(g.edges[v, v, kw]["path"])
+    voxels = list(dict.fromkeys(g._node[u]["voxels"] + g._node[v]["voxels"] + list(path)))
+    for w, kw in [(w, kw) for w, kd in g._adj[v].items() for kw in kd]:
+        p = oriented_path(g, v, w, kw)
         g.remove_edge(v, w, kw)
         _add_path_edge(sg, u, u if w == v else w, p)
     g.remove_node(v)
-    g.nodes[u]["voxels"] = voxels
-    g.nodes[u]["pos"] = sg.points[voxels].mean(axis=0)
-    g.nodes[u]["kind"] = "junction"
+    node = g._node[u]
+    node["voxels"] = voxels
+    node["pos"] = sg.points[voxels].mean(axis=0)
+    node["kind"] = "junction"
 
 
 def merge_close_junctions(sg: SkeletonGraph, min_length: float) -> int:
@@ -134,24 +227,25 @@ def merge_close_junctions(sg: SkeletonGraph, min_length: float) -> int:
     g = sg.graph
 
     def short_link(u, v, k) -> bool:
-        return u != v and g.has_edge(u, v, k) and g.degree(u) >= 3 and g.degree(v) >= 3 and g.edges[u, v, k]["length"] < min_length
+        d = _edge_data(g, u, v, k)
+        return u != v and d is not None and d["length"] < min_length and _degree(g, u) >= 3 and _degree(g, v) >= 3
 
     def push_around(n) -> None:
-        if n in g:
-            for a, b, k, d in g.edges(n, keys=True, data=True):
-                if short_link(a, b, k):
-                    heapq.heappush(heap, (d["length"], a, b, k))
+        for b, kd in g._adj.get(n, {}).items():
+            for k, d in kd.items():
+                if short_link(n, b, k):
+                    heapq.heappush(heap, (d["length"], n, b, k))
 
-    heap = [(d["length"], u, v, k) for u, v, k, d in g.edges(keys=True, data=True) if short_link(u, v, k)]
+    heap = [(d["length"], u, v, k) for u, v, k, d in _edges(g) if d["length"] < min_length and short_link(u, v, k)]
     heapq.heapify(heap)
     merged = 0
     while heap:
         length, u, v, k = heapq.heappop(heap)
-        if not short_link(u, v, k) or g.edges[u, v, k]["length"] != length:
+        if not short_link(u, v, k) or g._adj[u][v][k]["length"] != length:
             continue  # gone, or changed since it was pushed
         contract_link(sg, u, v, k)
         merged += 1
-        neighbours = set(g.neighbors(u))
+        neighbours = set(g._adj[u])
         if dissolve(sg, u):
             for n in neighbours:
                 push_around(n)
@@ -164,6 +258,17 @@ def _thickness(sg: SkeletonGraph, path: list[int], radius: np.ndarray) -> float:
     """Mean hull radius along an edge's inner voxels."""
     inner = path[1:-1] or path
     return float(radius[inner].mean())
+
+
+def _cost(sg: SkeletonGraph, d: dict, radius: np.ndarray | None) -> float:
+    """What a loop's edge (its attributes ``d``) weighs: its thickness given the radius, else its length.
+
+    An edge keeps its path, so its thickness is computed once (a changed edge is a new dict)."""
+    if radius is None:
+        return d["length"]
+    if "thickness" not in d:
+        d["thickness"] = _thickness(sg, d["path"], radius)
+    return d["thickness"]
 
 
 @dataclass
@@ -205,19 +310,14 @@ def _cut_edge(sg: SkeletonGraph, u, v, k, cuts: LoopCuts | None) -> None:
     _add_path_edge(sg, u, new, path[:-1])
 
 
-def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None, cuts: LoopCuts | None = None) -> int:
-    """Rule 3: turn every loop into tree branches. Returns the number of loops broken.
-
-    ``radius`` (per skeleton voxel, the distance to the hull's surface) picks the branch a loop loses:
-    the thinnest; without it, the shortest. ``cuts`` keeps long ones as branches (see :class:`LoopCuts`).
-    """
+def _cut_self_loops(sg: SkeletonGraph) -> int:
+    """Loops through a single node: each becomes a branch to a new end point at its farthest voxel."""
     g = sg.graph
     broken = 0
-    # loops through a single node: the loop becomes a branch to a new end point at its farthest voxel
-    for u, _, k in [(u, v, k) for u, v, k in g.edges(keys=True) if u == v]:
-        if not g.has_edge(u, u, k):
+    for u, k in [(u, k) for u, nbrs in g._adj.items() if u in nbrs for k in nbrs[u]]:
+        if _edge_data(g, u, u, k) is None:
             continue
-        path = list(g.edges[u, u, k]["path"])
+        path = list(g._adj[u][u][k]["path"])
         g.remove_edge(u, u, k)
         pts = sg.path_points(path)
         arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
@@ -227,52 +327,141 @@ def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None, cuts: LoopC
         _add_path_edge(sg, u, new, path[: mid + 1])
         broken += 1
         dissolve(sg, u)
-    # loops through several nodes: drop the thinnest (or shortest) edge of each cycle until none is left
+    return broken
+
+
+def _first_parallel_pair(g: nx.MultiGraph) -> tuple | None:
+    """The first two parallel edges (u, v, key1, key2) in edge order, or None."""
+    seen = set()
+    for u, nbrs in g._adj.items():
+        for v, kd in nbrs.items():
+            if v not in seen and len(kd) > 1:
+                k1, k2 = list(kd)[:2]
+                return u, v, k1, k2
+        seen.add(u)
+    return None
+
+
+def _cut_parallel(sg: SkeletonGraph, u, v, k1, k2, radius: np.ndarray | None, cuts: LoopCuts | None) -> None:
+    """Of two parallel paths (a 2-node loop) the thinner goes; without radii, the longer (a detour)."""
+    kd = sg.graph._adj[u][v]
+    first, second = _cost(sg, kd[k1], radius), _cost(sg, kd[k2], radius)
+    second_goes = second <= first if radius is not None else second >= first
+    _cut_edge(sg, u, v, k2 if second_goes else k1, cuts)
+    dissolve(sg, u)
+    dissolve(sg, v)
+
+
+def _is_forest(g: nx.MultiGraph) -> bool:
+    """Whether ``g`` (without parallel edges) has no loop: no self-loop, and per connected component one
+    edge fewer than nodes."""
+    adj = g._adj
+    if any(u in nbrs for u, nbrs in adj.items()):
+        return False
+    edges = sum(map(len, adj.values())) // 2  # one key per neighbour
+    return edges == len(adj) - nx.number_connected_components(g)
+
+
+def _simple_adjacency(g: nx.MultiGraph) -> dict:
+    """{u: {v: (key, data)}} of ``g``, which has no parallel edges, with nodes and neighbours in the order
+    ``nx.Graph`` holds them when given g's edges in order (the order decides the loop found first)."""
+    adj: dict = {}
+    for u, v, k, d in _edges(g):
+        adj.setdefault(u, {})[v] = (k, d)
+        adj.setdefault(v, {})[u] = (k, d)
+    return adj
+
+
+def _first_cycle(adj: dict) -> list[tuple] | None:
+    """The loop ``nx.find_cycle`` finds in the simple graph ``adj`` ({node: {neighbour: ...}}), or None.
+
+    Depth first from each node not yet reached, neighbours in order: the first edge back to a node on the
+    current path (a self-loop included) closes the loop, returned as the path's edges from that node on,
+    then the closing edge. Building an ``nx.Graph`` and searching it took 5x as long.
+    """
+    reached: set = set()
+    for start in adj:
+        if start in reached:
+            continue
+        reached.add(start)
+        path, depth, todo = [start], {start: 0}, [iter(adj[start])]
+        while path:
+            u, parent = path[-1], (path[-2] if len(path) > 1 else None)
+            for v in todo[-1]:
+                if v in depth and v != parent:
+                    return list(zip(path[depth[v] :], path[depth[v] + 1 :])) + [(u, v)]
+                if v not in reached:  # else a node done with, or the edge we came by
+                    reached.add(v)
+                    depth[v] = len(path)
+                    path.append(v)
+                    todo.append(iter(adj[v]))
+                    break
+            else:
+                del depth[path.pop()]
+                todo.pop()
+    return None
+
+
+def _cut_cycle(sg: SkeletonGraph, radius: np.ndarray | None, cuts: LoopCuts | None) -> bool:
+    """Drop the thinnest (or shortest) edge of the first loop ``nx.find_cycle`` would find, in the graph
+    without parallel edges. Returns False if there is no loop."""
+    simple = _simple_adjacency(sg.graph)
+    cycle = _first_cycle(simple)
+    if cycle is None:
+        return False
+    u, v = min(cycle, key=lambda e: _cost(sg, simple[e[0]][e[1]][1], radius))
+    _cut_edge(sg, u, v, simple[u][v][0], cuts)
+    dissolve(sg, u)
+    dissolve(sg, v)
+    return True
+
+
+def break_loops(sg: SkeletonGraph, radius: np.ndarray | None = None, cuts: LoopCuts | None = None) -> int:
+    """Rule 3: turn every loop into tree branches. Returns the number of loops broken.
+
+    ``radius`` (per skeleton voxel, the distance to the hull's surface) picks the branch a loop loses:
+    the thinnest; without it, the shortest. ``cuts`` keeps long ones as branches (see :class:`LoopCuts`).
+
+    Loops through a single node go first, then one loop at a time: two parallel edges (the first pair
+    in edge order), else the loop ``nx.find_cycle`` finds in the simple graph. The graph is usually a
+    tree already by then: counting its edges says so without a search.
+    """
+    g = sg.graph
+    broken = _cut_self_loops(sg)
     while True:
-        simple = nx.Graph()
-        for u, v, k, d in g.edges(keys=True, data=True):
-            if radius is None:
-                cost = d["length"]
-            else:  # an edge keeps its path, so its thickness is computed once (a changed edge is a new dict)
-                if "thickness" not in d:
-                    d["thickness"] = _thickness(sg, d["path"], radius)
-                cost = d["thickness"]
-            if simple.has_edge(u, v):  # two parallel paths: a 2-node loop
-                other = simple.edges[u, v]
-                # the thinner of two parallel paths goes; without radii, the longer (a detour)
-                this_goes = cost <= other["cost"] if radius is not None else cost >= other["cost"]
-                drop = (u, v, k) if this_goes else (u, v, other["key"])
-                _cut_edge(sg, *drop, cuts)
-                broken += 1
-                dissolve(sg, u)
-                dissolve(sg, v)
-                break
-            simple.add_edge(u, v, key=k, cost=cost)
-        else:
-            try:
-                cycle = nx.find_cycle(simple)
-            except nx.NetworkXNoCycle:
-                return broken
-            u, v = min(cycle, key=lambda e: simple.edges[e[0], e[1]]["cost"])[:2]
-            _cut_edge(sg, u, v, simple.edges[u, v]["key"], cuts)
-            broken += 1
-            dissolve(sg, u)
-            dissolve(sg, v)
+        pair = _first_parallel_pair(g)
+        if pair is not None:
+            _cut_parallel(sg, *pair, radius, cuts)
+        elif _is_forest(g) or not _cut_cycle(sg, radius, cuts):
+            break
+        broken += 1
+    if radius is not None:  # every edge left has its thickness, as when every loop search weighed them all
+        for nbrs in g._adj.values():
+            for kd in nbrs.values():
+                for d in kd.values():
+                    _cost(sg, d, radius)
+    return broken
 
 
 def keep_largest_component(sg: SkeletonGraph) -> int:
-    """Drop every connected component but the one with the longest total path. Returns how many were dropped."""
+    """Drop every connected component but the one with the longest total path. Returns how many were dropped.
+
+    The lengths are summed over the edges in one go, in edge order (summing ``g.subgraph(c).edges``
+    took 20% of the rules' time). That was the order for a component of half the nodes or more; for a
+    smaller one it followed the set ``c``, so the choice could differ only where the totals of two
+    components agree to their last bits.
+    """
     g = sg.graph
     comps = list(nx.connected_components(g))
     if len(comps) <= 1:
         return 0
-
-    def total(c):
-        return sum(d["length"] for _, _, d in g.subgraph(c).edges(data=True)) + len(c) * 1e-6
-
-    best = max(comps, key=total)
-    for c in comps:
-        if c is not best:
+    which = {n: i for i, c in enumerate(comps) for n in c}
+    total = [0] * len(comps)
+    for u, _, _, d in _edges(g):
+        total[which[u]] += d["length"]
+    best = max(range(len(comps)), key=lambda i: total[i] + len(comps[i]) * 1e-6)
+    for i, c in enumerate(comps):
+        if i != best:
             g.remove_nodes_from(c)
     return len(comps) - 1
 
