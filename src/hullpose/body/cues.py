@@ -22,20 +22,23 @@ def surface_voxels(occ: np.ndarray) -> np.ndarray:
 def surface_and_subsample(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The hull's surface voxels (see :func:`surface_voxels`) and its voxels at even indices along every
     axis (the grid subsampled by 2, in full-grid indices), both (N, 3) in C order."""
-    o = np.ascontiguousarray(occ, dtype=bool).view(np.uint8)
+    o = np.ascontiguousarray(occ, dtype=bool)
+    rows = o.any(axis=2)  # a vectorised pass: about 60 % of a hull grid's rows along z are empty
     n = int(np.count_nonzero(o))
-    return _surface_kernel(o, n), _subsample_kernel(o, n)
+    return _surface_kernel(o.view(np.uint8), rows, n), _subsample_kernel(o.view(np.uint8), rows, n)
 
 
 # One pass in numba over the grid instead of six shifted whole-grid ANDs and a flatnonzero: 4.6 ms
 # instead of 13 ms on a 159x231x260 hull (kick, grid height 256); the same voxels in the same order.
 @numba.njit(cache=True, boundscheck=False)
-def _surface_kernel(o: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
+def _surface_kernel(o: np.ndarray, rows: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
     X, Y, Z = o.shape
     out = np.empty((n_occupied, 3), np.int64)
     n = 0
     for x in range(X):
         for y in range(Y):
+            if not rows[x, y]:
+                continue
             for z in range(Z):
                 if not o[x, y, z]:
                     continue
@@ -53,12 +56,14 @@ def _surface_kernel(o: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no
 # The voxels at even indices without copying the strided view first (np.flatnonzero of
 # occ[::2, ::2, ::2] and unravel_index: 0.6 ms on walk's hull; this 0.1-0.2 ms); the same order.
 @numba.njit(cache=True, boundscheck=False)
-def _subsample_kernel(o: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
+def _subsample_kernel(o: np.ndarray, rows: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
     X, Y, Z = o.shape
     out = np.empty((min(n_occupied, ((X + 1) // 2) * ((Y + 1) // 2) * ((Z + 1) // 2)), 3), np.int64)
     n = 0
     for x in range(0, X, 2):
         for y in range(0, Y, 2):
+            if not rows[x, y]:
+                continue
             for z in range(0, Z, 2):
                 if o[x, y, z]:
                     out[n, 0], out[n, 1], out[n, 2] = x, y, z
@@ -221,13 +226,15 @@ class HullCues:
 
     surface: SurfaceIndex  # the hull's surface voxels
     radius: np.ndarray  # per skeleton voxel, the distance to the hull's surface (voxels)
-    sub: np.ndarray  # the hull's voxels, every second one along each axis (float), for centroids
+    sub: np.ndarray  # the hull's voxels, every second one along each axis, for centroids and sections
+    centre: np.ndarray  # the centroid of ``sub``
+    floor: float  # the height of the hull's lowest voxel along ``up`` (the floor, most of the time)
 
     @classmethod
-    def of(cls, hull_occupancy: np.ndarray, skeleton_points: np.ndarray) -> "HullCues":
+    def of(cls, hull_occupancy: np.ndarray, skeleton_points: np.ndarray, up: np.ndarray) -> "HullCues":
         surf, sub = surface_and_subsample(hull_occupancy)
         surface = SurfaceIndex(surf)
-        return cls(surface, surface.nearest_distance(skeleton_points), sub)
+        return cls(surface, surface.nearest_distance(skeleton_points), sub, sub.mean(axis=0), float((sub @ up).min()))
 
 
 def points_near(points: np.ndarray, centre: np.ndarray, reach: float) -> np.ndarray:
@@ -265,14 +272,30 @@ class PartCentroids:
     """Centroids of the hull voxels that the end parts of the skeleton's branches own.
 
     Each (subsampled) hull voxel belongs to its nearest skeleton voxel of the cleaned tree; a hand's or a
-    foot's centre is the centroid of the voxels owned by the last part of its branch.
+    foot's centre is the centroid of the voxels owned by the last part of its branch. Where a hull voxel
+    is equally near a voxel of the part and another skeleton voxel, a k-d tree over the skeleton's voxels
+    decides, as it decided for every voxel before: the ownership test itself is a bucketed search that
+    stops at the first nearer voxel outside the part (0.9 -> 0.2 ms a part on the squat).
     """
 
     def __init__(self, sg: SkeletonGraph, cues: HullCues, reach: float, stature: float):
         g = sg.graph
         self.sg, self.cues, self.reach, self.stature = sg, cues, reach, stature
         self.keep_vox = np.array(sorted({v for _, _, d in g.edges(data=True) for v in d["path"]}))
-        self.owner_tree = cKDTree(sg.points[self.keep_vox])
+        self.index = SurfaceIndex(sg.points[self.keep_vox])
+        self._tie_tree: cKDTree | None = None
+
+    def _owned(self, cand: np.ndarray, sel: np.ndarray) -> np.ndarray:
+        """Whether each candidate hull voxel's nearest skeleton voxel is one of ``sel``."""
+        ix = self.index
+        is_sel = np.isin(self.keep_vox, sel)
+        status = _ownership(np.ascontiguousarray(cand, np.int64), ix.points, ix.order, ix.starts, ix.lo, ix.dims, ix.cell, np.flatnonzero(is_sel), is_sel)
+        ties = status == 2
+        if ties.any():
+            if self._tie_tree is None:
+                self._tie_tree = cKDTree(ix.points)
+            status[ties] = is_sel[self._tie_tree.query(cand[ties], k=1)[1]]
+        return status == 1
 
     def beyond(self, path_vox: list[int], arc: np.ndarray, s_from: float) -> np.ndarray | None:
         """Centroid of the hull voxels owned by the part of a (raw voxel) path beyond arc length ``s_from``.
@@ -289,5 +312,43 @@ class PartCentroids:
         sub = self.cues.sub
         margin = min(self.reach, 2.0 * float(self.cues.radius[sel].max()) + 0.02 * self.stature)
         cand = _gather_in_box(sub, p.min(axis=0) - margin, p.max(axis=0) + margin)
-        m = np.isin(self.keep_vox[self.owner_tree.query(cand, k=1)[1]], sel) if len(cand) else np.zeros(0, bool)
+        m = self._owned(cand, sel) if len(cand) else np.zeros(0, bool)
         return cand[m].mean(axis=0) if m.sum() >= 5 else None
+
+
+@numba.njit(cache=True)
+def _ownership(queries, points, order, starts, lo, dims, cell, sel_idx, is_sel):  # pragma: no cover - compiled
+    """Per query voxel: 1 when its nearest point is one of ``sel_idx``, 0 when another point is nearer,
+    2 when the nearest of both kinds are equally near (integer coordinates: exact distances)."""
+    out = np.zeros(queries.shape[0], np.int8)
+    for m in range(queries.shape[0]):
+        q = queries[m]
+        best = np.int64(2**62)
+        for s in sel_idx:
+            d = (q[0] - points[s, 0]) ** 2 + (q[1] - points[s, 1]) ** 2 + (q[2] - points[s, 2]) ** 2
+            best = min(best, d)
+        ci, cj, ck = _cell_of(q[0], lo[0], dims[0], cell), _cell_of(q[1], lo[1], dims[1], cell), _cell_of(q[2], lo[2], dims[2], cell)
+        status = 1
+        kmax = max(dims[0], max(dims[1], dims[2]))
+        for k in range(kmax + 1):
+            if status == 0 or (k >= 1 and ((k - 1) * cell) ** 2 > best):
+                break
+            for i in range(max(ci - k, 0), min(ci + k, dims[0] - 1) + 1):
+                for j in range(max(cj - k, 0), min(cj + k, dims[1] - 1) + 1):
+                    edge = abs(i - ci) == k or abs(j - cj) == k
+                    for l in range(max(ck - k, 0), min(ck + k, dims[2] - 1) + 1):
+                        if status == 0 or not (edge or abs(l - ck) == k):
+                            continue
+                        c = (i * dims[1] + j) * dims[2] + l
+                        for t in range(starts[c], starts[c + 1]):
+                            o = order[t]
+                            if is_sel[o]:
+                                continue
+                            d = (q[0] - points[o, 0]) ** 2 + (q[1] - points[o, 1]) ** 2 + (q[2] - points[o, 2]) ** 2
+                            if d < best:
+                                status = 0
+                                break
+                            if d == best:
+                                status = 2
+        out[m] = status
+    return out

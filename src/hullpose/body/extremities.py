@@ -41,8 +41,7 @@ def find_feet(ev: Evidence, head, ends: list, stature0: float) -> tuple[list, ob
     others = [n for n in ev.ends if n != head]
     pool = [n for n in ends if n != head]
     pool = sorted(pool if len(pool) >= 2 else others, key=lambda n: ev.tree.dist(head, n), reverse=True)[:8]
-    floor_h = float((ev.cues.sub @ ev.up).min())
-    lift = {n: float(ev.end_point(n) @ ev.up) - floor_h for n in pool}
+    lift = {n: float(ev.end_point(n) @ ev.up) - ev.cues.floor for n in pool}
     best, best_score = None, -np.inf
     for i, a in enumerate(pool):
         for b in pool[i + 1 :]:

@@ -30,8 +30,7 @@ def rough_stature(ev: Evidence) -> float:
 
 def extremities(ev: Evidence, stature0: float) -> list:
     """End nodes farther than 0.2 ``stature0`` from the hull's centroid (else all of them)."""
-    centre = ev.cues.sub.mean(axis=0)
-    return [n for n in ev.ends if np.linalg.norm(ev.end_point(n) - centre) > 0.2 * stature0] or ev.ends
+    return [n for n in ev.ends if np.linalg.norm(ev.end_point(n) - ev.cues.centre) > 0.2 * stature0] or ev.ends
 
 
 def upper_extremities(ev: Evidence, ends: list) -> list:

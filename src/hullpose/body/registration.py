@@ -78,7 +78,7 @@ def register(
     sg = build_graph(skeleton.occupancy)
     if len(sg.points) == 0:
         return Registration(_no_keypoints(), "the skeleton is empty")
-    cues = HullCues.of(hull.occupancy, sg.points)
+    cues = HullCues.of(hull.occupancy, sg.points, up)
     fresh = SkeletonGraph(sg.points, sg.neighbours, sg.graph.copy())  # rules 1-3 change the graph in place
     cuts = LoopCuts(params.loop_limb_voxels * scale)
     reg = _register_pass(fresh, hull, up, params, scale, cues, cuts)
