@@ -30,7 +30,7 @@ def surface_and_subsample(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 # One pass in numba over the grid instead of six shifted whole-grid ANDs and a flatnonzero: 4.6 ms
 # instead of 13 ms on a 159x231x260 hull (kick, grid height 256); the same voxels in the same order.
-@numba.njit(cache=True, boundscheck=False)
+@numba.njit(cache=True, boundscheck=False, nogil=True)
 def _surface_kernel(o: np.ndarray, rows: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
     X, Y, Z = o.shape
     out = np.empty((n_occupied, 3), np.int64)
@@ -55,7 +55,7 @@ def _surface_kernel(o: np.ndarray, rows: np.ndarray, n_occupied: int) -> np.ndar
 
 # The voxels at even indices without copying the strided view first (np.flatnonzero of
 # occ[::2, ::2, ::2] and unravel_index: 0.6 ms on walk's hull; this 0.1-0.2 ms); the same order.
-@numba.njit(cache=True, boundscheck=False)
+@numba.njit(cache=True, boundscheck=False, nogil=True)
 def _subsample_kernel(o: np.ndarray, rows: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
     X, Y, Z = o.shape
     out = np.empty((min(n_occupied, ((X + 1) // 2) * ((Y + 1) // 2) * ((Z + 1) // 2)), 3), np.int64)
@@ -94,7 +94,9 @@ class SurfaceIndex:
     def nearest_distance(self, queries: np.ndarray) -> np.ndarray:
         """Distance from each query point (M, 3) to its nearest point (inf when there are none)."""
         q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
-        return _nearest(q, self.points, self.order, self.starts, self.lo, self.dims, self.cell)
+        if len(q) < 256:
+            return _nearest(q, self.points, self.order, self.starts, self.lo, self.dims, self.cell)
+        return _nearest_in_chunks(q, self.points, self.order, self.starts, self.lo, self.dims, self.cell, 2 * numba.get_num_threads())
 
     def within(self, centre: np.ndarray, radius: float) -> np.ndarray:
         """The points (K, 3) within ``radius`` of ``centre`` (distance <= radius), in the order they were given."""
@@ -103,7 +105,7 @@ class SurfaceIndex:
         return self.points[np.sort(idx)]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _bucket(points, cell):  # pragma: no cover - compiled
     """Point indices sorted (stably) by cell, where each cell's run starts (a counting sort), the cells'
     origin and their number along each axis."""
@@ -158,7 +160,7 @@ def _axis_d2(v, lo, dim, cell, out):  # pragma: no cover - compiled
         out[c] = d * d
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _nearest(queries, points, order, starts, lo, dims, cell):  # pragma: no cover - compiled
     out = np.full(queries.shape[0], np.inf)
     if points.shape[0] == 0:
@@ -185,19 +187,33 @@ def _nearest(queries, points, order, starts, lo, dims, cell):  # pragma: no cove
                 break
             for i in range(max(ci - k, 0), min(ci + k, dims[0] - 1) + 1):
                 for j in range(max(cj - k, 0), min(cj + k, dims[1] - 1) + 1):
-                    edge = abs(i - ci) == k or abs(j - cj) == k
                     dij = dx[i] + dy[j]
-                    for l in range(max(ck - k, 0), min(ck + k, dims[2] - 1) + 1):
-                        if not (edge or abs(l - ck) == k):
-                            continue  # the cells of ring k only
-                        if dij + dz[l] > min(best, bound):
-                            continue  # no point of that cell can be nearer
-                        c = (i * dims[1] + j) * dims[2] + l
-                        for s in range(starts[c], starts[c + 1]):
-                            d = _d2(q, points, order[s])
-                            if d < best:
-                                best = d
+                    if dij > min(best, bound):
+                        continue  # no cell of this column can hold a nearer point
+                    edge = abs(i - ci) == k or abs(j - cj) == k
+                    # the cells of ring k only: the whole column on the ring's sides, its two ends inside
+                    l, last = max(ck - k, 0), min(ck + k, dims[2] - 1)
+                    while l <= last:
+                        if dij + dz[l] <= min(best, bound):
+                            c = (i * dims[1] + j) * dims[2] + l
+                            for s in range(starts[c], starts[c + 1]):
+                                d = _d2(q, points, order[s])
+                                if d < best:
+                                    best = d
+                        l += 1 if edge or l != ck - k else 2 * k
         out[m] = np.sqrt(best)
+    return out
+
+
+# The queries in contiguous chunks on numba's threads (each chunk chains its own bounds): 1.9 -> 1.1 ms
+# for a squat's 1,175 skeleton voxels on 2 cores. The distances do not depend on the chunking.
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _nearest_in_chunks(queries, points, order, starts, lo, dims, cell, chunks):  # pragma: no cover - compiled
+    n = queries.shape[0]
+    out = np.empty(n)
+    for c in numba.prange(chunks):
+        a, b = c * n // chunks, (c + 1) * n // chunks
+        out[a:b] = _nearest(queries[a:b], points, order, starts, lo, dims, cell)
     return out
 
 
@@ -221,6 +237,21 @@ def _within(centre, radius, points, order, starts, lo, dims, cell):  # pragma: n
 
 
 @dataclass(frozen=True)
+class HullSurface:
+    """What the body model reads of the hull alone (no skeleton needed), computed once per frame."""
+
+    index: SurfaceIndex  # the hull's surface voxels
+    sub: np.ndarray  # the hull's voxels, every second one along each axis, for centroids and sections
+    centre: np.ndarray  # the centroid of ``sub``
+    floor: float  # the height of the hull's lowest voxel along ``up`` (the floor, most of the time)
+
+    @classmethod
+    def of(cls, hull_occupancy: np.ndarray, up: np.ndarray) -> "HullSurface":
+        surf, sub = surface_and_subsample(hull_occupancy)
+        return cls(SurfaceIndex(surf), sub, sub.mean(axis=0), float((sub @ up).min()))
+
+
+@dataclass(frozen=True)
 class HullCues:
     """What every registration pass reads from the hull, computed once per frame."""
 
@@ -232,19 +263,28 @@ class HullCues:
 
     @classmethod
     def of(cls, hull_occupancy: np.ndarray, skeleton_points: np.ndarray, up: np.ndarray) -> "HullCues":
-        surf, sub = surface_and_subsample(hull_occupancy)
-        surface = SurfaceIndex(surf)
-        return cls(surface, surface.nearest_distance(skeleton_points), sub, sub.mean(axis=0), float((sub @ up).min()))
+        return cls.around(HullSurface.of(hull_occupancy, up), skeleton_points)
+
+    @classmethod
+    def around(cls, hull: HullSurface, skeleton_points: np.ndarray) -> "HullCues":
+        """The cues of a hull's surface for a skeleton's voxels (their distances to the surface)."""
+        return cls(hull.index, hull.index.nearest_distance(skeleton_points), hull.sub, hull.centre, hull.floor)
 
 
-def points_near(points: np.ndarray, centre: np.ndarray, reach: float) -> np.ndarray:
-    """The rows of ``points`` (in their order) within ``reach`` of ``centre`` along every axis.
+def points_in_box(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The rows of ``points`` (in their order) inside the axis-aligned box [lo, hi].
 
     A cheap first cut before the exact tests of a body part's region (a slab, a cylinder), which then
     run on a few thousand hull voxels instead of all of them (30,000-60,000 at grid height 256).
     """
-    c = np.asarray(centre, dtype=np.float64)
-    return _gather_in_box(points, c - reach, c + reach)
+    return _gather_in_box(points, np.asarray(lo, np.float64), np.asarray(hi, np.float64))
+
+
+def box_around(centre: np.ndarray, axes: list[np.ndarray], half: list[float]) -> tuple[np.ndarray, np.ndarray]:
+    """The axis-aligned box (lo, hi) around a box centred at ``centre`` with orthonormal ``axes`` and
+    half-extents ``half`` along them, one voxel wider on every side (against rounding)."""
+    reach = sum(h * np.abs(a) for a, h in zip(axes, half)) + 1.0
+    return centre - reach, centre + reach
 
 
 @numba.njit(cache=True)
@@ -268,6 +308,10 @@ def _gather_in_box(points, lo, hi):  # pragma: no cover - compiled
     return out
 
 
+#: Cells of the skeleton voxels' index (voxels): a skeleton is a set of curves, sparse in its box.
+OWNER_CELL = 10
+
+
 class PartCentroids:
     """Centroids of the hull voxels that the end parts of the skeleton's branches own.
 
@@ -282,7 +326,7 @@ class PartCentroids:
         g = sg.graph
         self.sg, self.cues, self.reach, self.stature = sg, cues, reach, stature
         self.keep_vox = np.array(sorted({v for _, _, d in g.edges(data=True) for v in d["path"]}))
-        self.index = SurfaceIndex(sg.points[self.keep_vox])
+        self.index = SurfaceIndex(sg.points[self.keep_vox], cell=OWNER_CELL)
         self._tie_tree: cKDTree | None = None
 
     def _owned(self, cand: np.ndarray, sel: np.ndarray) -> np.ndarray:
@@ -321,6 +365,8 @@ def _ownership(queries, points, order, starts, lo, dims, cell, sel_idx, is_sel):
     """Per query voxel: 1 when its nearest point is one of ``sel_idx``, 0 when another point is nearer,
     2 when the nearest of both kinds are equally near (integer coordinates: exact distances)."""
     out = np.zeros(queries.shape[0], np.int8)
+    kmax = max(dims[0], max(dims[1], dims[2]))
+    dx, dy, dz = np.empty(dims[0]), np.empty(dims[1]), np.empty(dims[2])
     for m in range(queries.shape[0]):
         q = queries[m]
         best = np.int64(2**62)
@@ -328,8 +374,10 @@ def _ownership(queries, points, order, starts, lo, dims, cell, sel_idx, is_sel):
             d = (q[0] - points[s, 0]) ** 2 + (q[1] - points[s, 1]) ** 2 + (q[2] - points[s, 2]) ** 2
             best = min(best, d)
         ci, cj, ck = _cell_of(q[0], lo[0], dims[0], cell), _cell_of(q[1], lo[1], dims[1], cell), _cell_of(q[2], lo[2], dims[2], cell)
+        _axis_d2(q[0], lo[0], dims[0], cell, dx)
+        _axis_d2(q[1], lo[1], dims[1], cell, dy)
+        _axis_d2(q[2], lo[2], dims[2], cell, dz)
         status = 1
-        kmax = max(dims[0], max(dims[1], dims[2]))
         for k in range(kmax + 1):
             if status == 0 or (k >= 1 and ((k - 1) * cell) ** 2 > best):
                 break
@@ -337,7 +385,7 @@ def _ownership(queries, points, order, starts, lo, dims, cell, sel_idx, is_sel):
                 for j in range(max(cj - k, 0), min(cj + k, dims[1] - 1) + 1):
                     edge = abs(i - ci) == k or abs(j - cj) == k
                     for l in range(max(ck - k, 0), min(ck + k, dims[2] - 1) + 1):
-                        if status == 0 or not (edge or abs(l - ck) == k):
+                        if status == 0 or not (edge or abs(l - ck) == k) or dx[i] + dy[j] + dz[l] > best:
                             continue
                         c = (i * dims[1] + j) * dims[2] + l
                         for t in range(starts[c], starts[c + 1]):

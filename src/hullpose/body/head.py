@@ -40,21 +40,44 @@ def upper_extremities(ev: Evidence, ends: list) -> list:
     return [n for n in ends if heights[n] >= hi - 0.4 * (hi - lo)] or ends
 
 
-def head_score(ev: Evidence, n, ends: list, stature0: float) -> float:
-    """How unlike a head end node ``n`` is (lower is better): sphere fit, size, centrality, branch length."""
+def graph_terms(ev: Evidence, n, ends: list, stature0: float) -> tuple[float, float]:
+    """The graph's part of end node n's head score: 4 x its centrality (mean geodesic distance to the
+    other extremities, not counting its own siblings: fingers of one hand) and 4 x its end branch's
+    length (capped at :data:`HEAD_BRANCH`), both in ``stature0`` units."""
+    far = [d for d in (ev.tree.dist(n, m) for m in ends if m != n) if d > 0.2 * stature0]
+    centrality = np.mean(far) / stature0 if far else 0.0
+    branch = ev.branch_length(n) / stature0
+    return 4.0 * centrality, 4.0 * min(branch, HEAD_BRANCH)
+
+
+def head_score(ev: Evidence, n, terms: tuple[float, float], stature0: float, give_up_above: float = np.inf) -> float:
+    """How unlike a head end node ``n`` is (lower is better): sphere fit, size, and its ``graph_terms``.
+
+    The fit's terms are never negative, so a node whose graph terms alone score above ``give_up_above``
+    cannot beat it and is not fitted (its score is then inf).
+    """
+    centrality, branch = terms
+    if centrality - branch > give_up_above:
+        return np.inf
     near = ev.cues.surface.within(ev.end_point(n), 2.2 * HEAD_RADIUS * stature0)
     if len(near) < 10:
         return np.inf
     _, r, res = sphere_fit(near.astype(float))
     size_err = abs(np.log(max(r, 1e-6) / (HEAD_FIT_RADIUS * stature0)))
-    # distances to the other extremities, not counting its own siblings (fingers of one hand)
-    far = [d for d in (ev.tree.dist(n, m) for m in ends if m != n) if d > 0.2 * stature0]
-    centrality = np.mean(far) / stature0 if far else 0.0
-    branch = ev.branch_length(n) / stature0
-    return res / max(r, 1e-6) + size_err + 4.0 * centrality - 4.0 * min(branch, HEAD_BRANCH)
+    return res / max(r, 1e-6) + size_err + centrality - branch
 
 
 def find_head(ev: Evidence, ends: list, stature0: float):
-    """Rule 4: the end node of the head among ``ends`` (the extremities)."""
-    scores = {n: head_score(ev, n, ends, stature0) for n in upper_extremities(ev, ends)}
-    return min(scores, key=scores.get)
+    """Rule 4: the end node of the head among ``ends`` (the extremities).
+
+    The sphere fits (a least-squares fit to a few thousand surface voxels each, most of rule 4's time)
+    are made in the order of the candidates' graph terms, and skipped for those whose graph terms alone
+    already lose; ties go to the first candidate, as if every one had been fitted.
+    """
+    candidates = upper_extremities(ev, ends)
+    terms = {n: graph_terms(ev, n, ends, stature0) for n in candidates}
+    scores, best = {}, np.inf
+    for n in sorted(candidates, key=lambda n: terms[n][0] - terms[n][1]):
+        scores[n] = head_score(ev, n, terms[n], stature0, give_up_above=best)
+        best = min(best, scores[n])
+    return min(candidates, key=scores.get)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from hullpose.body.cues import points_near
+from hullpose.body.cues import box_around, points_in_box
 from hullpose.body.curves import point_at, resample
 from hullpose.body.evidence import Estimate, Evidence
 from hullpose.body.proportions import HIP_HALF_SEPARATION, TRUNK
@@ -90,9 +90,10 @@ def head_centre(sub: np.ndarray, neck: np.ndarray, top: np.ndarray, H: float) ->
     around the true centre: the hull's excess.)
     """
     axis = top - neck
-    sub = points_near(sub, neck, 0.27 * H)  # the region below lies within 0.266 H of the neck
     if np.linalg.norm(axis) > 1e-9:
         axis /= np.linalg.norm(axis)
+        end = neck + 0.25 * H * axis  # the cylinder below lies between the neck and here, 0.09 H around
+        sub = points_in_box(sub, np.minimum(neck, end) - 0.09 * H - 1.0, np.maximum(neck, end) + 0.09 * H + 1.0)
         rel = sub - neck
         along = rel @ axis
         across = np.linalg.norm(rel - along[:, None] * axis, axis=1)
@@ -124,7 +125,7 @@ def shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.n
     rp /= np.linalg.norm(rp)
     fp = np.cross(t, rp)
     centre = neck - SHOULDER_DROP * H * t
-    rel = points_near(sub, centre, 0.34 * H) - centre  # the slab below lies within 0.337 H of its centre
+    rel = points_in_box(sub, *box_around(centre, [t, rp, fp], [0.025 * H, 0.3 * H, 0.15 * H])) - centre  # the slab below
     h, x, y = rel @ t, rel @ rp, rel @ fp
     slab = (np.abs(h) < 0.025 * H) & (np.abs(y) < 0.15 * H) & (np.abs(x) < 0.3 * H)
     if not slab.any():
@@ -166,7 +167,9 @@ def centre_front_to_back(sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray
     if half_width < 1e-9 or np.linalg.norm(forward) < 1e-9:
         return mid
     forward /= np.linalg.norm(forward)
-    rel = points_near(sub, mid, (PELVIS_SLAB + PELVIS_HALF_DEPTH) * H + half_width) - mid  # the slab below fits in that box
+    if abs(trunk_dir @ lateral) < 1e-6 * half_width and abs(trunk_dir @ trunk_dir - 1) < 1e-6:  # an orthonormal frame: the slab below lies in its box
+        sub = points_in_box(sub, *box_around(mid, [trunk_dir, lateral / half_width, forward], [PELVIS_SLAB * H, half_width, PELVIS_HALF_DEPTH * H]))
+    rel = sub - mid
     depth = rel @ forward
     near = (np.abs(rel @ trunk_dir) < PELVIS_SLAB * H) & (np.abs(rel @ lateral) < half_width**2) & (np.abs(depth) < PELVIS_HALF_DEPTH * H)
     if near.sum() < 10:
