@@ -315,3 +315,15 @@ def test_merging_from_a_heap_equals_rescanning(seed):
     for length in (4.0, 8.0):
         assert merge_close_junctions(a, length) == _merge_by_rescanning(b, length)
         assert _summary(a) == _summary(b)
+
+
+def test_neighbours_read_on_demand_equal_the_lists():
+    from hullpose.skeleton.graph import Neighbours, _split_lists
+
+    indptr, values = np.array([0, 2, 2, 5]), np.array([1, 2, 0, 1, 2])
+    nb = Neighbours(indptr, values)
+    want = _split_lists(indptr, values)
+    assert len(nb) == 3 and list(nb) == want == [[1, 2], [], [0, 1, 2]]
+    assert nb[-1] == [0, 1, 2] and nb[0:2] == want[0:2]
+    with pytest.raises(IndexError):
+        nb[3]

@@ -13,6 +13,7 @@ higher, ends included), ``length`` (voxels, Euclidean steps).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import networkx as nx
@@ -29,14 +30,14 @@ class SkeletonGraph:
     ----------
     points : (N, 3) ndarray of int
         Voxel indices of the skeleton voxels.
-    neighbours : list of list of int
+    neighbours : sequence of list of int
         26-neighbours of each voxel (indices into ``points``).
     graph : networkx.MultiGraph
         Nodes and edges as described in the module docstring.
     """
 
     points: np.ndarray
-    neighbours: list[list[int]]
+    neighbours: Sequence[list[int]]
     graph: nx.MultiGraph
 
     def node_pos(self, n) -> np.ndarray:
@@ -112,11 +113,33 @@ def _neighbour_arrays(skeleton: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
 def _split_lists(indptr: np.ndarray, values: np.ndarray) -> list[list[int]]:
     """CSR arrays as a list of lists of Python ints.
 
-    One ``tolist`` and list slicing: 6x faster than ``np.split`` and a ``tolist`` per voxel (0.18 ms
+    One ``tolist`` and list slicing: 6x faster than ``np.split`` and a ``tolist`` per row (0.18 ms
     instead of 1.1 ms for ~1000 voxels).
     """
     flat, bounds = values.tolist(), indptr.tolist()
     return [flat[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+class Neighbours(Sequence):
+    """The 26-neighbours of each skeleton voxel (indices into the points), read from CSR arrays on demand.
+
+    Nothing on a frame's path reads them after the graph is built; turning ~1000 voxels' CSR rows into
+    lists of Python ints up front cost 0.2-1 ms a frame.
+    """
+
+    def __init__(self, indptr: np.ndarray, values: np.ndarray):
+        self.indptr, self.values = indptr, values
+
+    def __len__(self) -> int:
+        return len(self.indptr) - 1
+
+    def __getitem__(self, v):
+        if isinstance(v, slice):
+            return [self[i] for i in range(*v.indices(len(self)))]
+        if not -len(self) <= v < len(self):
+            raise IndexError(v)
+        v = v % len(self)
+        return self.values[self.indptr[v] : self.indptr[v + 1]].tolist()
 
 
 @numba.njit(cache=True)
@@ -173,7 +196,7 @@ def build_graph(skeleton: np.ndarray) -> SkeletonGraph:
         ends, paths, path_ptr, loops = _trace_edges(indptr, nbr, node_of, n_nodes)
         nodes = _junction_attrs(pts, node_of, n_junctions) + _voxel_node_attrs(pts, np.diff(indptr), loops)
         edges = _edge_items(pts, ends, paths, path_ptr)
-    return SkeletonGraph(pts, _split_lists(indptr, nbr), _multigraph(nodes, edges))
+    return SkeletonGraph(pts, Neighbours(indptr, nbr), _multigraph(nodes, edges))
 
 
 def _multigraph(nodes: list[dict], edges: list[tuple[int, int, list[int], float]]) -> nx.MultiGraph:
