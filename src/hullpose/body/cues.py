@@ -333,7 +333,8 @@ class PartCentroids:
         """Whether each candidate hull voxel's nearest skeleton voxel is one of ``sel``."""
         ix = self.index
         is_sel = np.isin(self.keep_vox, sel)
-        status = _ownership(np.ascontiguousarray(cand, np.int64), ix.points, ix.order, ix.starts, ix.lo, ix.dims, ix.cell, np.flatnonzero(is_sel), is_sel)
+        chunks = 1 if len(cand) < 2000 else 2 * numba.get_num_threads()
+        status = _ownership(np.ascontiguousarray(cand, np.int64), ix.points, ix.order, ix.starts, ix.lo, ix.dims, ix.cell, np.flatnonzero(is_sel), is_sel, chunks)
         ties = status == 2
         if ties.any():
             if self._tie_tree is None:
@@ -360,8 +361,20 @@ class PartCentroids:
         return cand[m].mean(axis=0) if m.sum() >= 5 else None
 
 
-@numba.njit(cache=True)
-def _ownership(queries, points, order, starts, lo, dims, cell, sel_idx, is_sel):  # pragma: no cover - compiled
+# The queries are independent: in chunks on numba's threads when there are many (a squat's hand resting
+# on its knee has 17,000 of them).
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _ownership(queries, points, order, starts, lo, dims, cell, sel_idx, is_sel, chunks):  # pragma: no cover - compiled
+    n = queries.shape[0]
+    out = np.empty(n, np.int8)
+    for c in numba.prange(chunks):
+        a, b = c * n // chunks, (c + 1) * n // chunks
+        out[a:b] = _ownership_of(queries[a:b], points, order, starts, lo, dims, cell, sel_idx, is_sel)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _ownership_of(queries, points, order, starts, lo, dims, cell, sel_idx, is_sel):  # pragma: no cover - compiled
     """Per query voxel: 1 when its nearest point is one of ``sel_idx``, 0 when another point is nearer,
     2 when the nearest of both kinds are equally near (integer coordinates: exact distances)."""
     out = np.zeros(queries.shape[0], np.int8)

@@ -25,7 +25,7 @@ HEAD_BRANCH = 0.2
 
 def rough_stature(ev: Evidence) -> float:
     """The longest end-to-end path of the tree / 1.15 (voxels): the scale of rules 4 and 5."""
-    return max(ev.tree.dist(a, b) for a in ev.ends for b in ev.ends) / 1.15
+    return max(max(d[b] for b in ev.ends) for d in map(ev.tree.distances_from, ev.ends)) / 1.15
 
 
 def extremities(ev: Evidence, stature0: float) -> list:
@@ -44,7 +44,8 @@ def graph_terms(ev: Evidence, n, ends: list, stature0: float) -> tuple[float, fl
     """The graph's part of end node n's head score: 4 x its centrality (mean geodesic distance to the
     other extremities, not counting its own siblings: fingers of one hand) and 4 x its end branch's
     length (capped at :data:`HEAD_BRANCH`), both in ``stature0`` units."""
-    far = [d for d in (ev.tree.dist(n, m) for m in ends if m != n) if d > 0.2 * stature0]
+    from_n = ev.tree.distances_from(n)
+    far = [d for d in (from_n[m] for m in ends if m != n) if d > 0.2 * stature0]
     centrality = np.mean(far) / stature0 if far else 0.0
     branch = ev.branch_length(n) / stature0
     return 4.0 * centrality, 4.0 * min(branch, HEAD_BRANCH)

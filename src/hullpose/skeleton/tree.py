@@ -49,6 +49,10 @@ class SkeletonTree:
             self._from[a] = (dist, parent)
         return self._from[a]
 
+    def distances_from(self, a) -> dict:
+        """Arc length (voxels) along the tree from node ``a`` to every node of its component."""
+        return self._walk(a)[0]
+
     def dist(self, a, b) -> float:
         """Arc length (voxels) along the tree from node ``a`` to node ``b``."""
         return self._walk(a)[0][b]
