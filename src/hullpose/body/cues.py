@@ -21,54 +21,62 @@ def surface_voxels(occ: np.ndarray) -> np.ndarray:
 
 def surface_and_subsample(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The hull's surface voxels (see :func:`surface_voxels`) and its voxels at even indices along every
-    axis (the grid subsampled by 2, in full-grid indices), both (N, 3) in C order."""
+    axis (the grid subsampled by 2, in full-grid indices), both (N, 3) in C order.
+
+    One numba pass over slabs of the grid on numba's threads, skipping the rows along z that one
+    vectorised ``any`` found empty (60 % of a hull grid's rows); the slabs' voxels are then joined in
+    order. Six shifted whole-grid ANDs and two flatnonzero calls took 13 ms on a 159x231x260 hull; one
+    numba thread without the row skip 2.4 ms; this 3.6 ms against 4.3 ms in one thread with the skip
+    on the squat's hulls inside the pipeline (where the grid is no longer in the cache).
+    """
     o = np.ascontiguousarray(occ, dtype=bool)
-    rows = o.any(axis=2)  # a vectorised pass: about 60 % of a hull grid's rows along z are empty
-    n = int(np.count_nonzero(o))
-    return _surface_kernel(o.view(np.uint8), rows, n), _subsample_kernel(o.view(np.uint8), rows, n)
+    rows = o.any(axis=2)
+    slabs = np.linspace(0, o.shape[0], min(o.shape[0], 2 * numba.get_num_threads()) + 1).astype(np.int64)
+    # room for every voxel of a slab's non-empty rows, so that the slabs are filled side by side
+    per_x = rows.sum(axis=1) * o.shape[2]
+    room = np.concatenate([[0], np.cumsum([per_x[a:b].sum() for a, b in zip(slabs[:-1], slabs[1:])])]).astype(np.int64)
+    surf, sub, n_surf, n_sub = _surface_kernel(o.view(np.uint8), rows, slabs, room)
+    return _join_slabs(surf, room, n_surf), _join_slabs(sub, room, n_sub)
 
 
-# One pass in numba over the grid instead of six shifted whole-grid ANDs and a flatnonzero: 4.6 ms
-# instead of 13 ms on a 159x231x260 hull (kick, grid height 256); the same voxels in the same order.
-@numba.njit(cache=True, boundscheck=False, nogil=True)
-def _surface_kernel(o: np.ndarray, rows: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
+def _join_slabs(out: np.ndarray, room: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The first ``counts[c]`` rows from ``room[c]`` on, for every slab c, in order."""
+    if len(counts) == 0:
+        return np.zeros((0, 3), np.int64)
+    return np.concatenate([out[room[c] : room[c] + counts[c]] for c in range(len(counts))])
+
+
+@numba.njit(cache=True, boundscheck=False, nogil=True, parallel=True)
+def _surface_kernel(o, rows, slabs, room):  # pragma: no cover - compiled
+    """Per slab of x: its surface voxels and its even voxels, written from ``room[slab]`` on, and their counts."""
     X, Y, Z = o.shape
-    out = np.empty((n_occupied, 3), np.int64)
-    n = 0
-    for x in range(X):
-        for y in range(Y):
-            if not rows[x, y]:
-                continue
-            for z in range(Z):
-                if not o[x, y, z]:
+    surf = np.empty((room[-1], 3), np.int64)
+    sub = np.empty((room[-1], 3), np.int64)
+    n_surf = np.zeros(len(slabs) - 1, np.int64)
+    n_sub = np.zeros(len(slabs) - 1, np.int64)
+    for c in numba.prange(len(slabs) - 1):
+        n, m = room[c], room[c]
+        for x in range(slabs[c], slabs[c + 1]):
+            for y in range(Y):
+                if not rows[x, y]:
                     continue
-                if (
-                    x == 0 or y == 0 or z == 0 or x == X - 1 or y == Y - 1 or z == Z - 1
-                    or not o[x - 1, y, z] or not o[x + 1, y, z]
-                    or not o[x, y - 1, z] or not o[x, y + 1, z]
-                    or not o[x, y, z - 1] or not o[x, y, z + 1]
-                ):
-                    out[n, 0], out[n, 1], out[n, 2] = x, y, z
-                    n += 1
-    return out[:n].copy()
-
-
-# The voxels at even indices without copying the strided view first (np.flatnonzero of
-# occ[::2, ::2, ::2] and unravel_index: 0.6 ms on walk's hull; this 0.1-0.2 ms); the same order.
-@numba.njit(cache=True, boundscheck=False, nogil=True)
-def _subsample_kernel(o: np.ndarray, rows: np.ndarray, n_occupied: int) -> np.ndarray:  # pragma: no cover - compiled
-    X, Y, Z = o.shape
-    out = np.empty((min(n_occupied, ((X + 1) // 2) * ((Y + 1) // 2) * ((Z + 1) // 2)), 3), np.int64)
-    n = 0
-    for x in range(0, X, 2):
-        for y in range(0, Y, 2):
-            if not rows[x, y]:
-                continue
-            for z in range(0, Z, 2):
-                if o[x, y, z]:
-                    out[n, 0], out[n, 1], out[n, 2] = x, y, z
-                    n += 1
-    return out[:n].copy()
+                even_row = x % 2 == 0 and y % 2 == 0
+                for z in range(Z):
+                    if not o[x, y, z]:
+                        continue
+                    if even_row and z % 2 == 0:
+                        sub[m, 0], sub[m, 1], sub[m, 2] = x, y, z
+                        m += 1
+                    if (
+                        x == 0 or y == 0 or z == 0 or x == X - 1 or y == Y - 1 or z == Z - 1
+                        or not o[x - 1, y, z] or not o[x + 1, y, z]
+                        or not o[x, y - 1, z] or not o[x, y + 1, z]
+                        or not o[x, y, z - 1] or not o[x, y, z + 1]
+                    ):
+                        surf[n, 0], surf[n, 1], surf[n, 2] = x, y, z
+                        n += 1
+        n_surf[c], n_sub[c] = n - room[c], m - room[c]
+    return surf, sub, n_surf, n_sub
 
 
 #: Edge of the cells the surface voxels are bucketed in (voxels): a skeleton voxel is 2-20 voxels from
