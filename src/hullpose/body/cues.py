@@ -5,7 +5,7 @@ All coordinates are voxel indices of the hull's grid (floats allowed); distances
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
@@ -268,6 +268,8 @@ class HullCues:
     sub: np.ndarray  # the hull's voxels, every second one along each axis, for centroids and sections
     centre: np.ndarray  # the centroid of ``sub``
     floor: float  # the height of the hull's lowest voxel along ``up`` (the floor, most of the time)
+    #: sphere fits already made this frame, by (voxel, radius): a second registration pass asks again
+    fits: dict = field(default_factory=dict, compare=False)
 
     @classmethod
     def of(cls, hull_occupancy: np.ndarray, skeleton_points: np.ndarray, up: np.ndarray) -> "HullCues":

@@ -60,12 +60,21 @@ def head_score(ev: Evidence, n, terms: tuple[float, float], stature0: float, giv
     centrality, branch = terms
     if centrality - branch > give_up_above:
         return np.inf
-    near = ev.cues.surface.within(ev.end_point(n), 2.2 * HEAD_RADIUS * stature0)
-    if len(near) < 10:
+    r, res = _head_fit(ev, ev.end_point(n), 2.2 * HEAD_RADIUS * stature0)
+    if np.isnan(r):
         return np.inf
-    _, r, res = sphere_fit(near.astype(float))
     size_err = abs(np.log(max(r, 1e-6) / (HEAD_FIT_RADIUS * stature0)))
     return res / max(r, 1e-6) + size_err + centrality - branch
+
+
+def _head_fit(ev: Evidence, point: np.ndarray, reach: float) -> tuple[float, float]:
+    """Radius and RMS residual of the sphere fitted to the hull's surface within ``reach`` of ``point``
+    (NaN, NaN with fewer than 10 surface voxels there); made once per frame for each point and reach."""
+    key = (point.tobytes(), reach)
+    if key not in ev.cues.fits:
+        near = ev.cues.surface.within(point, reach)
+        ev.cues.fits[key] = sphere_fit(near.astype(float))[1:] if len(near) >= 10 else (np.nan, np.nan)
+    return ev.cues.fits[key]
 
 
 def find_head(ev: Evidence, ends: list, stature0: float):
