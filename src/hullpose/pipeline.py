@@ -20,7 +20,7 @@ import numpy as np
 
 from hullpose.body import register
 from hullpose.skeleton.anchors import top_peaks
-from hullpose.skeleton.thinning import thin
+from hullpose.skeleton.thinning import thin_listed
 from hullpose.io.capture import Capture, open_capture
 from hullpose.hull.carving import visual_hull
 from hullpose.errors import CaptureError, HullposeError
@@ -202,8 +202,11 @@ class Reconstructor:
         )
 
     def skeleton(self, volume: Volume) -> Volume:
+        """The thinned hull; its ``meta`` keeps the voxel lists the thinning found on the way (the hull's
+        surface voxels, ``surface_voxels``, and the skeleton's, ``voxels``), which registration reads."""
         anchors = top_peaks(volume.occupancy, self.capture.cameras.up_vector) if self.options.anchor_peaks else None
-        return volume.with_occupancy(thin(volume.occupancy, method=self.options.thinning, fixed=anchors), kind="skeleton")
+        t = thin_listed(volume.occupancy, method=self.options.thinning, fixed=anchors)
+        return volume.with_occupancy(t.skeleton, kind="skeleton", surface_voxels=t.surface, voxels=t.voxels)
 
     def keypoints(self, frame: int) -> FrameResult:
         """Run every stage on one frame; never raises for a bad frame, the result says what went wrong."""
@@ -227,7 +230,7 @@ class Reconstructor:
             res.timings["thinning"] = time.perf_counter() - t
             stage = "registration"
             t = time.perf_counter()
-            reg = register(skel, hull, up=self.capture.cameras.up_vector)
+            reg = register(skel, hull, up=self.capture.cameras.up_vector, surface=skel.meta.get("surface_voxels"), skeleton_voxels=skel.meta.get("voxels"))
             res.timings["registration"] = time.perf_counter() - t
             res.keypoints = reg.keypoints
             res.notes += reg.notes

@@ -568,3 +568,23 @@ def test_row_codes_and_initial_candidates():
     border = vol & ~ndi.binary_erosion(np.pad(vol, 1), FACE)[1:-1, 1:-1, 1:-1]
     assert np.array_equal(cand[:ncand], np.flatnonzero(np.pad(border, 1)))
     assert np.array_equal((code.reshape(p.shape) & kernels.IN_LIST) > 0, np.pad(border, 1))
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("seed", range(4))
+def test_thin_listed_lists_the_surface_and_the_skeleton(method, seed):
+    """The voxel lists the thinning finds on the way are the volume's surface (a background
+    6-neighbour, the grid's faces counting as outside) and the skeleton's voxels, in C order."""
+    from hullpose.body.cues import surface_voxels
+    from hullpose.skeleton.thinning import thin_listed
+
+    occ = np.random.default_rng(seed).random((11, 13, 17)) < 0.75
+    occ[:, :, 0] = True  # touching a face of the grid
+    anchors = np.zeros_like(occ)
+    anchors[5, 6, 16] = occ[5, 6, 16]
+    r = thin_listed(occ, method=method, fixed=anchors)
+    np.testing.assert_array_equal(r.skeleton, thin(occ, method=method, fixed=anchors))
+    np.testing.assert_array_equal(r.surface, surface_voxels(occ))
+    np.testing.assert_array_equal(r.voxels, np.argwhere(r.skeleton))
+    empty = thin_listed(np.zeros((4, 4, 4), bool), method=method)
+    assert empty.surface.shape == (0, 3) and empty.voxels.shape == (0, 3) and not empty.skeleton.any()

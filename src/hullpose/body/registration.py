@@ -64,8 +64,14 @@ def register(
     *,
     up: np.ndarray = np.array([0.0, 0.0, 1.0]),
     params: RegistrationParams = RegistrationParams(),
+    surface: np.ndarray | None = None,
+    skeleton_voxels: np.ndarray | None = None,
 ) -> Registration:
     """The 18 keypoints of one frame from its skeleton and hull (same grid).
+
+    ``surface`` (the hull's voxels with an empty 6-neighbour) and ``skeleton_voxels``, (N, 3) voxel
+    indices in C order, save scanning the grids for them when the caller has them (see
+    :func:`hullpose.skeleton.thinning.thin_listed`).
 
     Returns a :class:`Registration` whose keypoints have confidence 0 (and NaN coordinates) where no
     sound estimate exists; ``reason`` says why.
@@ -75,10 +81,10 @@ def register(
     """
     scale = hull.shape[int(np.argmax(hull.shape))] / params.reference_grid
     up = np.asarray(up, float) / np.linalg.norm(up)
-    sg = build_graph(skeleton.occupancy)
+    sg = build_graph(skeleton.occupancy, skeleton_voxels)
     if len(sg.points) == 0:
         return Registration(_no_keypoints(), "the skeleton is empty")
-    cues = HullCues.of(hull.occupancy, sg.points, up)
+    cues = HullCues.of(hull.occupancy, sg.points, up, surface)
     fresh = SkeletonGraph(sg.points, sg.neighbours, sg.graph.copy())  # rules 1-3 change the graph in place
     cuts = LoopCuts(params.loop_limb_voxels * scale)
     reg = _register_pass(fresh, hull, up, params, scale, cues, cuts)

@@ -523,19 +523,63 @@ def thin_volume(vol, fixed, dir_sets, table, out, fewest_first=True):
     """Thin a 0/1 uint8 volume into `out` (uint8 or a bool array's uint8 view, background on entry; may be
     `vol` itself); `fixed` (nonzero = never deleted, `vol`'s shape) may be empty. Voxels outside the
     volume are background. Returns the number of deleted voxels.
+    """
+    return thin_volume_listed(vol, fixed, dir_sets, table, out, fewest_first)[0]
 
-    Crops to the foreground's bounding box, builds its padded row-code volume and initial candidates,
-    runs :func:`thin_codes` and writes the skeleton back.
+
+@njit(cache=True)
+def thin_volume_listed(vol, fixed, dir_sets, table, out, fewest_first=True):
+    """:func:`thin_volume`, also returning two voxel lists it finds on the way, (N, 3) int64 in C order:
+    the volume's border points before thinning (foreground with a background 6-neighbour, outside the
+    volume counting as background: its surface) and the skeleton's voxels.
+
+    Crops to the foreground's bounding box, builds its padded row-code volume and initial candidates (the
+    border points), runs :func:`thin_codes` and writes the skeleton back.
     """
     lo, hi, ext = bounding_box(vol)
     if hi[0] == 0:
-        return 0
+        return 0, np.zeros((0, 3), np.int64), np.zeros((0, 3), np.int64)
     code, nfg = codes_from_volume(vol, fixed, lo, hi, ext)
     ny, nz = hi[1] - lo[1] + 2, hi[2] - lo[2] + 2
     cand, ncand = initial_candidates(code, ny, nz, nfg, lo, hi, ext)
+    border = _voxels_of_codes(cand[:ncand], lo, ny, nz)  # before thin_codes reuses the list
     deleted = thin_codes(code, ny, nz, dir_sets, table, cand, ncand, fewest_first)
     skeleton_into(code, out, lo, hi, ext)
-    return deleted
+    return deleted, border, _foreground_voxels(code, lo, hi, ext)
+
+
+@njit(cache=True)
+def _voxels_of_codes(idx, lo, ny, nz):
+    """Volume coordinates (N, 3) of flat indices into the padded row-code volume of the box at `lo`."""
+    out = np.empty((idx.size, 3), np.int64)
+    for k in range(idx.size):
+        i = np.int64(idx[k])
+        out[k, 0] = i // (ny * nz) - 1 + lo[0]
+        out[k, 1] = (i // nz) % ny - 1 + lo[1]
+        out[k, 2] = i % nz - 1 + lo[2]
+    return out
+
+
+@njit(cache=True)
+def _foreground_voxels(code, lo, hi, ext):
+    """Coordinates (N, 3), in C order, of a row-code volume's foreground on the rows' extents `ext`."""
+    py, pz = hi[1] - lo[1] + 2, hi[2] - lo[2] + 2
+    n = 0
+    for x in range(lo[0], hi[0]):
+        for y in range(lo[1], hi[1]):
+            d = ((x - lo[0] + 1) * py + (y - lo[1] + 1)) * pz + 1 - lo[2]
+            for z in range(ext[x, y, 0], ext[x, y, 1]):
+                n += (code[d + z] >> 1) & 1
+    out = np.empty((n, 3), np.int64)
+    n = 0
+    for x in range(lo[0], hi[0]):
+        for y in range(lo[1], hi[1]):
+            d = ((x - lo[0] + 1) * py + (y - lo[1] + 1)) * pz + 1 - lo[2]
+            for z in range(ext[x, y, 0], ext[x, y, 1]):
+                if (code[d + z] >> 1) & 1:
+                    out[n, 0], out[n, 1], out[n, 2] = x, y, z
+                    n += 1
+    return out
 
 
 @njit(cache=True)

@@ -97,14 +97,14 @@ def _nonzero_bytes(flat: np.ndarray, words: np.ndarray) -> np.ndarray:
 
 def neighbour_lists(skeleton: np.ndarray) -> tuple[np.ndarray, list[list[int]]]:
     """Skeleton voxel coordinates (N, 3) and each voxel's 26-neighbours (indices, increasing)."""
-    pts, indptr, nbr = _neighbour_arrays(skeleton)
+    pts, indptr, nbr = _neighbour_arrays(skeleton, points)
     return pts, _split_lists(indptr, nbr)
 
 
-def _neighbour_arrays(skeleton: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _neighbour_arrays(skeleton: np.ndarray, points: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Voxel coordinates (N, 3) and their 26-neighbours as CSR arrays (``indptr``, ``nbr``): voxel ``v``'s
-    are ``nbr[indptr[v]:indptr[v + 1]]``."""
-    pts = voxel_indices(np.asarray(skeleton, dtype=bool))
+    are ``nbr[indptr[v]:indptr[v + 1]]``. ``points``: the skeleton's voxels in C order, when known."""
+    pts = voxel_indices(np.asarray(skeleton, dtype=bool)) if points is None else np.ascontiguousarray(points, dtype=np.int64).reshape(-1, 3)
     if len(pts) == 0:
         return pts, np.zeros(1, np.int64), np.zeros(0, np.int64)
     return (pts, *_neighbour_csr(pts))
@@ -180,7 +180,7 @@ def _neighbour_csr(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return indptr, nbr[:m]
 
 
-def build_graph(skeleton: np.ndarray) -> SkeletonGraph:
+def build_graph(skeleton: np.ndarray, points: np.ndarray | None = None) -> SkeletonGraph:
     """The graph of a thin 3D skeleton (boolean array, any shape).
 
     The voxel work (foreground, neighbours, node labels, path tracing) runs in numba on arrays, and the
@@ -189,7 +189,7 @@ def build_graph(skeleton: np.ndarray) -> SkeletonGraph:
     :func:`path_length` of each edge. Node ids, node order, edge order and keys are those of the loops
     described in :func:`_label_nodes` and :func:`_trace_edges`.
     """
-    pts, indptr, nbr = _neighbour_arrays(skeleton)
+    pts, indptr, nbr = _neighbour_arrays(skeleton, points)
     nodes, edges = [], []
     if len(pts):
         node_of, n_junctions, n_nodes = _label_nodes(indptr, nbr)

@@ -53,13 +53,14 @@ from __future__ import annotations
 import functools
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from hullpose.skeleton import _thinning_kernels as _k
 
-__all__ = ["METHODS", "thin", "is_simple", "count_neighbours", "simple_points", "simple_table", "cache_dir"]
+__all__ = ["METHODS", "Thinned", "thin", "thin_listed", "is_simple", "count_neighbours", "simple_points", "simple_table", "cache_dir"]
 
 #: Direction sets of one pass of each method (subiterations in order).
 METHODS: dict[str, tuple[tuple[str, ...], ...]] = {
@@ -188,6 +189,25 @@ def thin(volume, *, method: str = "2-subiteration", fixed=None) -> np.ndarray:
     >>> int(skel.sum()) < int(bar.sum()), bool(skel[3, 3, 10])
     (True, True)
     """
+    return thin_listed(volume, method=method, fixed=fixed).skeleton
+
+
+@dataclass(frozen=True)
+class Thinned:
+    """A thinning's result with the voxel lists found on the way, (N, 3) int64 voxel indices in C order."""
+
+    skeleton: np.ndarray  # as :func:`thin` returns it
+    surface: np.ndarray  # the volume's voxels with a background 6-neighbour (outside the grid counts as background)
+    voxels: np.ndarray  # the skeleton's voxels
+
+
+def thin_listed(volume, *, method: str = "2-subiteration", fixed=None) -> Thinned:
+    """:func:`thin`, also listing the volume's surface voxels and the skeleton's voxels.
+
+    The thinning starts from the surface (its first candidates) and ends on the skeleton's rows, so it
+    lists both at no extra scan of the grid; the body model needs both, and scanning a 4 MB grid for
+    each took 1-4 ms a frame once the grid had left the cache. Same parameters and errors as :func:`thin`.
+    """
     arr = _as_volume(volume)
     if method not in METHODS:
         raise ValueError(f"unknown thinning method {method!r}; expected one of {sorted(METHODS)}")
@@ -203,8 +223,8 @@ def thin(volume, *, method: str = "2-subiteration", fixed=None) -> np.ndarray:
     dir_sets = np.array(
         [sum(1 << _k.DIRECTIONS.index(d) for d in dirs) for dirs in METHODS[method]], dtype=np.int64
     )
-    _k.thin_volume(vol, pinned, dir_sets, simple_table(), out.view(np.uint8))
-    return out
+    _, surface, voxels = _k.thin_volume_listed(vol, pinned, dir_sets, simple_table(), out.view(np.uint8))
+    return Thinned(out, surface, voxels)
 
 
 def _pattern_of(neighbourhood) -> int:
