@@ -202,11 +202,11 @@ class Reconstructor:
         )
 
     def skeleton(self, volume: Volume) -> Volume:
-        """The thinned hull; its ``meta`` keeps the voxel lists the thinning found on the way (the hull's
-        surface voxels, ``surface_voxels``, and the skeleton's, ``voxels``), which registration reads."""
+        """The thinned hull; its ``meta["listed"]`` keeps the voxel lists the thinning made on the way
+        (:class:`~hullpose.skeleton.thinning.Thinned`), which registration reads instead of the grids."""
         anchors = top_peaks(volume.occupancy, self.capture.cameras.up_vector) if self.options.anchor_peaks else None
         t = thin_listed(volume.occupancy, method=self.options.thinning, fixed=anchors)
-        return volume.with_occupancy(t.skeleton, kind="skeleton", surface_voxels=t.surface, voxels=t.voxels)
+        return volume.with_occupancy(t.skeleton, kind="skeleton", listed=t)
 
     def keypoints(self, frame: int) -> FrameResult:
         """Run every stage on one frame; never raises for a bad frame, the result says what went wrong."""
@@ -230,7 +230,7 @@ class Reconstructor:
             res.timings["thinning"] = time.perf_counter() - t
             stage = "registration"
             t = time.perf_counter()
-            reg = register(skel, hull, up=self.capture.cameras.up_vector, surface=skel.meta.get("surface_voxels"), skeleton_voxels=skel.meta.get("voxels"))
+            reg = register(skel, hull, up=self.capture.cameras.up_vector, listed=skel.meta.get("listed"))
             res.timings["registration"] = time.perf_counter() - t
             res.keypoints = reg.keypoints
             res.notes += reg.notes

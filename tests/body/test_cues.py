@@ -55,11 +55,3 @@ def test_subsample_is_the_even_voxels_in_c_order(shape):
     surf, sub = surface_and_subsample(occ)
     np.testing.assert_array_equal(sub, np.argwhere(occ[::2, ::2, ::2]) * 2)
     np.testing.assert_array_equal(surf, surface_voxels(occ))
-
-
-@pytest.mark.parametrize("shape", [(9, 11, 13), (8, 8, 8), (3, 5, 17), (1, 1, 1)])
-def test_subsample_alone_matches(shape):
-    from hullpose.body.cues import subsample
-
-    occ = np.random.default_rng(sum(shape) + 1).random(shape) < 0.6
-    np.testing.assert_array_equal(subsample(occ), np.argwhere(occ[::2, ::2, ::2]) * 2)

@@ -580,11 +580,13 @@ def test_thin_listed_lists_the_surface_and_the_skeleton(method, seed):
 
     occ = np.random.default_rng(seed).random((11, 13, 17)) < 0.75
     occ[:, :, 0] = True  # touching a face of the grid
+    occ[0] = False  # the foreground's box starting at an odd index
     anchors = np.zeros_like(occ)
     anchors[5, 6, 16] = occ[5, 6, 16]
     r = thin_listed(occ, method=method, fixed=anchors)
     np.testing.assert_array_equal(r.skeleton, thin(occ, method=method, fixed=anchors))
     np.testing.assert_array_equal(r.surface, surface_voxels(occ))
     np.testing.assert_array_equal(r.voxels, np.argwhere(r.skeleton))
+    np.testing.assert_array_equal(r.even, np.argwhere(occ[::2, ::2, ::2]) * 2)
     empty = thin_listed(np.zeros((4, 4, 4), bool), method=method)
-    assert empty.surface.shape == (0, 3) and empty.voxels.shape == (0, 3) and not empty.skeleton.any()
+    assert empty.surface.shape == empty.voxels.shape == empty.even.shape == (0, 3) and not empty.skeleton.any()

@@ -39,37 +39,6 @@ def surface_and_subsample(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _join_slabs(surf, room, n_surf), _join_slabs(sub, room, n_sub)
 
 
-def subsample(occ: np.ndarray) -> np.ndarray:
-    """The hull's voxels at even indices along every axis (full-grid indices, (N, 3) in C order)."""
-    o = np.ascontiguousarray(occ, dtype=bool)
-    rows = o[::2, ::2].any(axis=2)
-    return _subsample_kernel(o.view(np.uint8), rows)
-
-
-# The voxels at even indices without copying the strided view first (np.flatnonzero of
-# occ[::2, ::2, ::2] and unravel_index: 0.6 ms on walk's hull; this 0.1-0.2 ms); the same order.
-@numba.njit(cache=True, boundscheck=False, nogil=True)
-def _subsample_kernel(o, rows):  # pragma: no cover - compiled
-    X, Y, Z = o.shape
-    n = 0
-    for x in range(0, X, 2):
-        for y in range(0, Y, 2):
-            if rows[x // 2, y // 2]:
-                for z in range(0, Z, 2):
-                    n += o[x, y, z]
-    out = np.empty((n, 3), np.int64)
-    n = 0
-    for x in range(0, X, 2):
-        for y in range(0, Y, 2):
-            if not rows[x // 2, y // 2]:
-                continue
-            for z in range(0, Z, 2):
-                if o[x, y, z]:
-                    out[n, 0], out[n, 1], out[n, 2] = x, y, z
-                    n += 1
-    return out
-
-
 def _join_slabs(out: np.ndarray, room: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """The first ``counts[c]`` rows from ``room[c]`` on, for every slab c, in order."""
     if len(counts) == 0:
@@ -285,12 +254,10 @@ class HullSurface:
     floor: float  # the height of the hull's lowest voxel along ``up`` (the floor, most of the time)
 
     @classmethod
-    def of(cls, hull_occupancy: np.ndarray, up: np.ndarray, surface: np.ndarray | None = None) -> "HullSurface":
-        """``surface``: the hull's surface voxels in C order, when known (the thinning lists them)."""
-        if surface is None:
-            surface, sub = surface_and_subsample(hull_occupancy)
-        else:
-            sub = subsample(hull_occupancy)
+    def of(cls, hull_occupancy: np.ndarray, up: np.ndarray, lists: tuple[np.ndarray, np.ndarray] | None = None) -> "HullSurface":
+        """``lists``: the hull's surface voxels and its even voxels, in C order, when known (the thinning
+        lists them: :func:`hullpose.skeleton.thinning.thin_listed`)."""
+        surface, sub = surface_and_subsample(hull_occupancy) if lists is None else lists
         return cls(SurfaceIndex(surface), sub, sub.mean(axis=0), float((sub @ up).min()))
 
 
@@ -307,8 +274,8 @@ class HullCues:
     fits: dict = field(default_factory=dict, compare=False)
 
     @classmethod
-    def of(cls, hull_occupancy: np.ndarray, skeleton_points: np.ndarray, up: np.ndarray, surface: np.ndarray | None = None) -> "HullCues":
-        return cls.around(HullSurface.of(hull_occupancy, up, surface), skeleton_points)
+    def of(cls, hull_occupancy: np.ndarray, skeleton_points: np.ndarray, up: np.ndarray, lists: tuple[np.ndarray, np.ndarray] | None = None) -> "HullCues":
+        return cls.around(HullSurface.of(hull_occupancy, up, lists), skeleton_points)
 
     @classmethod
     def around(cls, hull: HullSurface, skeleton_points: np.ndarray) -> "HullCues":

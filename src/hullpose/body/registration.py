@@ -35,6 +35,7 @@ from hullpose.hull.volume import Volume
 from hullpose.io.keypoints import KEYPOINT_NAMES
 from hullpose.skeleton.graph import SkeletonGraph, build_graph
 from hullpose.skeleton.simplify import LoopCuts, simplify
+from hullpose.skeleton.thinning import Thinned
 from hullpose.skeleton.tree import SkeletonTree
 
 __all__ = ["Registration", "RegistrationParams", "register"]
@@ -64,14 +65,12 @@ def register(
     *,
     up: np.ndarray = np.array([0.0, 0.0, 1.0]),
     params: RegistrationParams = RegistrationParams(),
-    surface: np.ndarray | None = None,
-    skeleton_voxels: np.ndarray | None = None,
+    listed: Thinned | None = None,
 ) -> Registration:
     """The 18 keypoints of one frame from its skeleton and hull (same grid).
 
-    ``surface`` (the hull's voxels with an empty 6-neighbour) and ``skeleton_voxels``, (N, 3) voxel
-    indices in C order, save scanning the grids for them when the caller has them (see
-    :func:`hullpose.skeleton.thinning.thin_listed`).
+    ``listed``: the voxel lists the thinning of this hull made (:func:`hullpose.skeleton.thinning.thin_listed`),
+    which save scanning the grids again for the hull's surface, its subsampled voxels and the skeleton's.
 
     Returns a :class:`Registration` whose keypoints have confidence 0 (and NaN coordinates) where no
     sound estimate exists; ``reason`` says why.
@@ -81,10 +80,10 @@ def register(
     """
     scale = hull.shape[int(np.argmax(hull.shape))] / params.reference_grid
     up = np.asarray(up, float) / np.linalg.norm(up)
-    sg = build_graph(skeleton.occupancy, skeleton_voxels)
+    sg = build_graph(skeleton.occupancy, None if listed is None else listed.voxels)
     if len(sg.points) == 0:
         return Registration(_no_keypoints(), "the skeleton is empty")
-    cues = HullCues.of(hull.occupancy, sg.points, up, surface)
+    cues = HullCues.of(hull.occupancy, sg.points, up, None if listed is None else (listed.surface, listed.even))
     fresh = SkeletonGraph(sg.points, sg.neighbours, sg.graph.copy())  # rules 1-3 change the graph in place
     cuts = LoopCuts(params.loop_limb_voxels * scale)
     reg = _register_pass(fresh, hull, up, params, scale, cues, cuts)

@@ -529,23 +529,44 @@ def thin_volume(vol, fixed, dir_sets, table, out, fewest_first=True):
 
 @njit(cache=True)
 def thin_volume_listed(vol, fixed, dir_sets, table, out, fewest_first=True):
-    """:func:`thin_volume`, also returning two voxel lists it finds on the way, (N, 3) int64 in C order:
+    """:func:`thin_volume`, also returning three voxel lists it makes on the way, (N, 3) int64 in C order:
     the volume's border points before thinning (foreground with a background 6-neighbour, outside the
-    volume counting as background: its surface) and the skeleton's voxels.
+    volume counting as background: its surface), the skeleton's voxels, and the volume's voxels whose
+    indices are all even (the volume subsampled by 2), read while the volume is in the cache.
 
     Crops to the foreground's bounding box, builds its padded row-code volume and initial candidates (the
     border points), runs :func:`thin_codes` and writes the skeleton back.
     """
     lo, hi, ext = bounding_box(vol)
     if hi[0] == 0:
-        return 0, np.zeros((0, 3), np.int64), np.zeros((0, 3), np.int64)
+        return 0, np.zeros((0, 3), np.int64), np.zeros((0, 3), np.int64), np.zeros((0, 3), np.int64)
     code, nfg = codes_from_volume(vol, fixed, lo, hi, ext)
     ny, nz = hi[1] - lo[1] + 2, hi[2] - lo[2] + 2
     cand, ncand = initial_candidates(code, ny, nz, nfg, lo, hi, ext)
     border = _voxels_of_codes(cand[:ncand], lo, ny, nz)  # before thin_codes reuses the list
+    even = _even_voxels(vol, lo, hi, ext)  # while the volume is in the cache
     deleted = thin_codes(code, ny, nz, dir_sets, table, cand, ncand, fewest_first)
     skeleton_into(code, out, lo, hi, ext)
-    return deleted, border, _foreground_voxels(code, lo, hi, ext)
+    return deleted, border, _foreground_voxels(code, lo, hi, ext), even
+
+
+@njit(cache=True)
+def _even_voxels(vol, lo, hi, ext):
+    """Coordinates (N, 3), in C order, of the foreground voxels whose three indices are even."""
+    n = 0
+    for x in range(lo[0] + lo[0] % 2, hi[0], 2):
+        for y in range(lo[1] + lo[1] % 2, hi[1], 2):
+            for z in range(ext[x, y, 0] + ext[x, y, 0] % 2, ext[x, y, 1], 2):
+                n += vol[x, y, z] != 0
+    out = np.empty((n, 3), np.int64)
+    n = 0
+    for x in range(lo[0] + lo[0] % 2, hi[0], 2):
+        for y in range(lo[1] + lo[1] % 2, hi[1], 2):
+            for z in range(ext[x, y, 0] + ext[x, y, 0] % 2, ext[x, y, 1], 2):
+                if vol[x, y, z]:
+                    out[n, 0], out[n, 1], out[n, 2] = x, y, z
+                    n += 1
+    return out
 
 
 @njit(cache=True)

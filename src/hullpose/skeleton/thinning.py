@@ -199,14 +199,17 @@ class Thinned:
     skeleton: np.ndarray  # as :func:`thin` returns it
     surface: np.ndarray  # the volume's voxels with a background 6-neighbour (outside the grid counts as background)
     voxels: np.ndarray  # the skeleton's voxels
+    even: np.ndarray  # the volume's voxels whose three indices are even (the volume subsampled by 2)
 
 
 def thin_listed(volume, *, method: str = "2-subiteration", fixed=None) -> Thinned:
-    """:func:`thin`, also listing the volume's surface voxels and the skeleton's voxels.
+    """:func:`thin`, also listing the volume's surface voxels, the skeleton's voxels and the volume
+    subsampled by 2.
 
-    The thinning starts from the surface (its first candidates) and ends on the skeleton's rows, so it
-    lists both at no extra scan of the grid; the body model needs both, and scanning a 4 MB grid for
-    each took 1-4 ms a frame once the grid had left the cache. Same parameters and errors as :func:`thin`.
+    The thinning starts from the surface (its first candidates), crops the volume to its rows' extents
+    and ends on the skeleton's rows, so it lists all three without another scan of the grid; the body
+    model needs them, and scanning a 4 MB grid for each took 1-4 ms a frame once the grid had left the
+    cache. Same parameters and errors as :func:`thin`.
     """
     arr = _as_volume(volume)
     if method not in METHODS:
@@ -223,8 +226,8 @@ def thin_listed(volume, *, method: str = "2-subiteration", fixed=None) -> Thinne
     dir_sets = np.array(
         [sum(1 << _k.DIRECTIONS.index(d) for d in dirs) for dirs in METHODS[method]], dtype=np.int64
     )
-    _, surface, voxels = _k.thin_volume_listed(vol, pinned, dir_sets, simple_table(), out.view(np.uint8))
-    return Thinned(out, surface, voxels)
+    _, surface, voxels, even = _k.thin_volume_listed(vol, pinned, dir_sets, simple_table(), out.view(np.uint8))
+    return Thinned(out, surface, voxels, even)
 
 
 def _pattern_of(neighbourhood) -> int:
