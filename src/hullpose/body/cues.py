@@ -98,18 +98,21 @@ class SurfaceIndex:
         self.points = np.ascontiguousarray(points, dtype=np.int64).reshape(-1, 3)
         self.cell = int(cell)
         self.order, self.starts, self.lo, self.dims = _bucket(self.points, self.cell)
+        # the points in cell order too: a query then reads each cell's points one after another, not
+        # scattered over the whole array (surface distances 10-20 % faster)
+        self.by_cell = self.points[self.order]
 
     def nearest_distance(self, queries: np.ndarray) -> np.ndarray:
         """Distance from each query point (M, 3) to its nearest point (inf when there are none)."""
         q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
         if len(q) < 256:
-            return _nearest(q, self.points, self.order, self.starts, self.lo, self.dims, self.cell)
-        return _nearest_in_chunks(q, self.points, self.order, self.starts, self.lo, self.dims, self.cell, 2 * numba.get_num_threads())
+            return _nearest(q, self.by_cell, self.starts, self.lo, self.dims, self.cell)
+        return _nearest_in_chunks(q, self.by_cell, self.starts, self.lo, self.dims, self.cell, 2 * numba.get_num_threads())
 
     def within(self, centre: np.ndarray, radius: float) -> np.ndarray:
         """The points (K, 3) within ``radius`` of ``centre`` (distance <= radius), in the order they were given."""
         c = np.asarray(centre, dtype=np.float64).reshape(3)
-        idx = _within(c, float(radius), self.points, self.order, self.starts, self.lo, self.dims, self.cell)
+        idx = _within(c, float(radius), self.by_cell, self.order, self.starts, self.lo, self.dims, self.cell)
         return self.points[np.sort(idx)]
 
 
@@ -169,9 +172,9 @@ def _axis_d2(v, lo, dim, cell, out):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def _nearest(queries, points, order, starts, lo, dims, cell):  # pragma: no cover - compiled
+def _nearest(queries, by_cell, starts, lo, dims, cell):  # pragma: no cover - compiled
     out = np.full(queries.shape[0], np.inf)
-    if points.shape[0] == 0:
+    if by_cell.shape[0] == 0:
         return out
     kmax = max(dims[0], max(dims[1], dims[2]))
     dx, dy, dz = np.empty(dims[0]), np.empty(dims[1]), np.empty(dims[2])
@@ -205,7 +208,7 @@ def _nearest(queries, points, order, starts, lo, dims, cell):  # pragma: no cove
                         if dij + dz[l] <= min(best, bound):
                             c = (i * dims[1] + j) * dims[2] + l
                             for s in range(starts[c], starts[c + 1]):
-                                d = _d2(q, points, order[s])
+                                d = _d2(q, by_cell, s)
                                 if d < best:
                                     best = d
                         l += 1 if edge or l != ck - k else 2 * k
@@ -216,29 +219,29 @@ def _nearest(queries, points, order, starts, lo, dims, cell):  # pragma: no cove
 # The queries in contiguous chunks on numba's threads (each chunk chains its own bounds): 1.9 -> 1.1 ms
 # for a squat's 1,175 skeleton voxels on 2 cores. The distances do not depend on the chunking.
 @numba.njit(cache=True, nogil=True, parallel=True)
-def _nearest_in_chunks(queries, points, order, starts, lo, dims, cell, chunks):  # pragma: no cover - compiled
+def _nearest_in_chunks(queries, by_cell, starts, lo, dims, cell, chunks):  # pragma: no cover - compiled
     n = queries.shape[0]
     out = np.empty(n)
     for c in numba.prange(chunks):
         a, b = c * n // chunks, (c + 1) * n // chunks
-        out[a:b] = _nearest(queries[a:b], points, order, starts, lo, dims, cell)
+        out[a:b] = _nearest(queries[a:b], by_cell, starts, lo, dims, cell)
     return out
 
 
 @numba.njit(cache=True)
-def _within(centre, radius, points, order, starts, lo, dims, cell):  # pragma: no cover - compiled
+def _within(centre, radius, by_cell, order, starts, lo, dims, cell):  # pragma: no cover - compiled
     r2 = radius * radius
     i0, i1 = _cell_of(centre[0] - radius, lo[0], dims[0], cell), _cell_of(centre[0] + radius, lo[0], dims[0], cell)
     j0, j1 = _cell_of(centre[1] - radius, lo[1], dims[1], cell), _cell_of(centre[1] + radius, lo[1], dims[1], cell)
     k0, k1 = _cell_of(centre[2] - radius, lo[2], dims[2], cell), _cell_of(centre[2] + radius, lo[2], dims[2], cell)
-    found = np.empty(points.shape[0], np.int64)
+    found = np.empty(by_cell.shape[0], np.int64)
     n = 0
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
             for k in range(k0, k1 + 1):
                 c = (i * dims[1] + j) * dims[2] + k
                 for s in range(starts[c], starts[c + 1]):
-                    if _d2(centre, points, order[s]) <= r2:
+                    if _d2(centre, by_cell, s) <= r2:
                         found[n] = order[s]
                         n += 1
     return found[:n].copy()
@@ -346,7 +349,7 @@ class PartCentroids:
         ix = self.index
         is_sel = np.isin(self.keep_vox, sel)
         chunks = 1 if len(cand) < 2000 else 2 * numba.get_num_threads()
-        status = _ownership(np.ascontiguousarray(cand, np.int64), ix.points, ix.order, ix.starts, ix.lo, ix.dims, ix.cell, np.flatnonzero(is_sel), is_sel, chunks)
+        status = _ownership(np.ascontiguousarray(cand, np.int64), ix.points, ix.by_cell, ix.starts, ix.lo, ix.dims, ix.cell, np.flatnonzero(is_sel), is_sel[ix.order], chunks)
         ties = status == 2
         if ties.any():
             if self._tie_tree is None:
@@ -376,17 +379,17 @@ class PartCentroids:
 # The queries are independent: in chunks on numba's threads when there are many (a squat's hand resting
 # on its knee has 17,000 of them).
 @numba.njit(cache=True, nogil=True, parallel=True)
-def _ownership(queries, points, order, starts, lo, dims, cell, sel_idx, is_sel, chunks):  # pragma: no cover - compiled
+def _ownership(queries, points, by_cell, starts, lo, dims, cell, sel_idx, sel_by_cell, chunks):  # pragma: no cover - compiled
     n = queries.shape[0]
     out = np.empty(n, np.int8)
     for c in numba.prange(chunks):
         a, b = c * n // chunks, (c + 1) * n // chunks
-        out[a:b] = _ownership_of(queries[a:b], points, order, starts, lo, dims, cell, sel_idx, is_sel)
+        out[a:b] = _ownership_of(queries[a:b], points, by_cell, starts, lo, dims, cell, sel_idx, sel_by_cell)
     return out
 
 
 @numba.njit(cache=True, nogil=True)
-def _ownership_of(queries, points, order, starts, lo, dims, cell, sel_idx, is_sel):  # pragma: no cover - compiled
+def _ownership_of(queries, points, by_cell, starts, lo, dims, cell, sel_idx, sel_by_cell):  # pragma: no cover - compiled
     """Per query voxel: 1 when its nearest point is one of ``sel_idx``, 0 when another point is nearer,
     2 when the nearest of both kinds are equally near (integer coordinates: exact distances)."""
     out = np.zeros(queries.shape[0], np.int8)
@@ -414,10 +417,9 @@ def _ownership_of(queries, points, order, starts, lo, dims, cell, sel_idx, is_se
                             continue
                         c = (i * dims[1] + j) * dims[2] + l
                         for t in range(starts[c], starts[c + 1]):
-                            o = order[t]
-                            if is_sel[o]:
+                            if sel_by_cell[t]:
                                 continue
-                            d = (q[0] - points[o, 0]) ** 2 + (q[1] - points[o, 1]) ** 2 + (q[2] - points[o, 2]) ** 2
+                            d = (q[0] - by_cell[t, 0]) ** 2 + (q[1] - by_cell[t, 1]) ** 2 + (q[2] - by_cell[t, 2]) ** 2
                             if d < best:
                                 status = 0
                                 break
