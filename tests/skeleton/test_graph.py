@@ -327,3 +327,17 @@ def test_neighbours_read_on_demand_equal_the_lists():
     assert nb[-1] == [0, 1, 2] and nb[0:2] == want[0:2]
     with pytest.raises(IndexError):
         nb[3]
+
+
+def test_build_graph_from_listed_voxels_is_the_same_graph():
+    """Given the skeleton's voxels (as the thinning lists them), the graph is the one the grid gives."""
+    from hullpose.skeleton.thinning import thin_listed
+
+    occ = np.zeros((20, 20, 40), bool)
+    occ[8:12, 8:12, 2:38] = True
+    occ[2:18, 8:12, 25:29] = True  # a cross
+    t = thin_listed(occ)
+    a, b = build_graph(t.skeleton), build_graph(t.skeleton, t.voxels)
+    np.testing.assert_array_equal(a.points, b.points)
+    assert list(a.graph.nodes) == list(b.graph.nodes) and list(a.graph.edges(keys=True)) == list(b.graph.edges(keys=True))
+    assert [d["path"] for *_, d in a.graph.edges(data=True)] == [d["path"] for *_, d in b.graph.edges(data=True)]

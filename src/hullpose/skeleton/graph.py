@@ -97,7 +97,7 @@ def _nonzero_bytes(flat: np.ndarray, words: np.ndarray) -> np.ndarray:
 
 def neighbour_lists(skeleton: np.ndarray) -> tuple[np.ndarray, list[list[int]]]:
     """Skeleton voxel coordinates (N, 3) and each voxel's 26-neighbours (indices, increasing)."""
-    pts, indptr, nbr = _neighbour_arrays(skeleton, points)
+    pts, indptr, nbr = _neighbour_arrays(skeleton)
     return pts, _split_lists(indptr, nbr)
 
 
