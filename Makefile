@@ -40,6 +40,7 @@ bench: $(STAMP)
 	$(VPY) benchmarks/bench_ragged.py
 	$(VPY) benchmarks/bench_synthetic.py
 	$(VPY) benchmarks/bench_pipeline.py --step 3 --per-keypoint
+	$(VPY) benchmarks/bench_throughput.py
 
 clean-venv:
 	rm -rf $(VENV)

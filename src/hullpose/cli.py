@@ -28,7 +28,17 @@ import hullpose
 from hullpose.io.capture import Capture, open_capture
 from hullpose.errors import HullposeError, ReconstructionError
 from hullpose.evaluation import evaluate_files
-from hullpose.pipeline import FRAME_STAGES, SILHOUETTE_SOURCES, FrameResult, PipelineOptions, Reconstructor, parse_frames, run_capture
+from hullpose.pipeline import (
+    FRAME_STAGES,
+    MIN_PARALLEL_FRAMES,
+    SILHOUETTE_SOURCES,
+    FrameResult,
+    PipelineOptions,
+    Reconstructor,
+    default_workers,
+    parse_frames,
+    run_capture,
+)
 from hullpose.synthetic import MOTIONS, write_capture
 from hullpose.skeleton.thinning import METHODS as THINNING_METHODS
 from hullpose.hull.volume import DEFAULT_GRID_HEIGHT
@@ -223,6 +233,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--frames", metavar="START:STOP[:STEP]", default=None, help="frame indices to reconstruct, Python slice semantics, or one index N (default: all)")
     r.add_argument("--fps", type=_positive_float, default=None, help="frame rate, frames per second, written to the result header (default: from the videos or gt/meta.json)")
     r.add_argument("--no-track", action="store_true", help="accepted, changes nothing: there is no temporal tracking yet, keypoints are always per frame")
+    r.add_argument(
+        "--workers", type=_positive_int, default=None, metavar="N",
+        help="frames are processed in N parallel processes; 1 = one after another in this process "
+        f"(default: the number of usable cores, {default_workers(MIN_PARALLEL_FRAMES)} here; 1 for fewer than {MIN_PARALLEL_FRAMES} frames)",
+    )  # fmt: skip
     _add_hull_options(r, thinning=True)
 
     i = add("info", "describe a capture: calibration, cameras, sources, frames", "Print what a capture folder holds and any frames missing from some cameras.")
@@ -310,7 +325,9 @@ def _progress(console: Console) -> Progress:
     )
 
 
-def _reconstruct(cap: Capture, out: Path, frames: list[int], options: PipelineOptions, console: Console) -> list[FrameResult]:
+def _reconstruct(
+    cap: Capture, out: Path, frames: list[int], options: PipelineOptions, console: Console, workers: int | None = None
+) -> list[FrameResult]:
     console.print(PER_FRAME_NOTE, highlight=False)
     with _progress(console) as progress:
         task = progress.add_task("frames", total=len(frames), last="")
@@ -318,7 +335,7 @@ def _reconstruct(cap: Capture, out: Path, frames: list[int], options: PipelineOp
         def on_frame(res: FrameResult) -> None:
             progress.update(task, advance=1, last=f"frame {res.frame}: {res.status}")
 
-        return run_capture(cap, out, frames=frames, options=options, on_frame=on_frame)
+        return run_capture(cap, out, frames=frames, options=options, on_frame=on_frame, workers=workers)
 
 
 def summarize(results: Sequence[FrameResult], console: Console) -> None:
@@ -384,7 +401,7 @@ def cmd_run(args, console: Console) -> int:
     options = _options(args, cap)
     frames = parse_frames(args.frames, cap.frames)
     cap.fps = args.fps or known_fps(cap)[0]
-    results = _reconstruct(cap, args.out, frames, options, console)  # --no-track changes nothing: there is no tracking
+    results = _reconstruct(cap, args.out, frames, options, console, args.workers)  # --no-track changes nothing: there is no tracking
     summarize(results, console)
     console.print(f"wrote {args.out / 'keypoints3d.json'} and {args.out / 'log.jsonl'}", highlight=False)
     return exit_code(results)

@@ -2,19 +2,20 @@
 
 silhouettes → bounding box and visual hull → 3D thinning → skeleton graph → 18-keypoint registration,
 and the exports. :class:`Reconstructor` runs the stages for one frame and times each; :func:`run_capture`
-streams a capture through it, logging every frame to ``log.jsonl``. Keypoints are per frame: there is no
-temporal tracking over frames (yet).
+streams a capture through it (or through one per worker process), logging every frame to ``log.jsonl``.
+Keypoints are per frame: there is no temporal tracking over frames (yet).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -273,6 +274,75 @@ def parse_frames(spec: str | None, available: list[int]) -> list[int]:
     return chosen
 
 
+#: Below this many frames ``workers=None`` stays in this process: starting a worker and loading numba's
+#: caches (~1-2 s each) would cost more than the frames.
+MIN_PARALLEL_FRAMES = 4
+
+# The worker process's Reconstructor, set once by :func:`_init_worker`. Module-level state of a pool worker
+# process only (each spawned worker has its own copy; the parent process never sets it): the usual way for
+# a process pool's workers to keep what their initializer built, and acceptable there.
+_worker_rec: Reconstructor | None = None
+
+
+def default_workers(n_frames: int) -> int:
+    """Worker processes for ``n_frames`` frames: the usable cores, or 1 when there are too few frames for
+    the processes' start-up to pay off."""
+    if n_frames < MIN_PARALLEL_FRAMES:
+        return 1
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def _init_worker(root: str, up: str, units: str, options: PipelineOptions) -> None:
+    """Pool initializer: open the capture once and build this process's Reconstructor.
+
+    numba gets one thread per process, so N processes on N cores do not oversubscribe them."""
+    global _worker_rec
+    import numba
+
+    numba.set_num_threads(1)
+    _worker_rec = Reconstructor(open_capture(root, up=up, units=units), options)
+
+
+def _worker_frame(frame: int) -> FrameResult:
+    """Reconstruct one frame in a worker process (with the Reconstructor its initializer built)."""
+    assert _worker_rec is not None, "the pool's initializer did not run"
+    return _worker_rec.keypoints(frame)
+
+
+def _frames_in_processes(
+    capture: Capture, frames: list[int], options: PipelineOptions, workers: int
+) -> Iterator[FrameResult]:
+    """The frames' results in frame order, computed in ``workers`` spawned processes.
+
+    Spawn, not fork: numba's OpenMP threads do not survive a fork. At most ``2 * workers`` frames are in
+    flight (a sliding window), so memory stays bounded however long the capture; results that finish out
+    of order wait in a buffer until their turn.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    init = (str(capture.root), capture.cameras.up, capture.cameras.units, options)
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=init)
+    try:
+        window = 2 * workers
+        pending = {i: pool.submit(_worker_frame, f) for i, f in enumerate(frames[:window])}
+        for i in range(len(frames)):
+            res = pending.pop(i).result()  # waits for frame i; later frames keep running meanwhile
+            nxt = i + window
+            if nxt < len(frames):
+                pending[nxt] = pool.submit(_worker_frame, frames[nxt])
+            yield res
+    finally:  # stopped early (an error, Ctrl-C): drop the frames not started rather than finish them
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _frames_here(rec: Reconstructor, frames: list[int]) -> Iterator[FrameResult]:
+    """The frames' results in frame order, computed one after another in this process."""
+    for f in frames:
+        yield rec.keypoints(f)
+
+
 def run_capture(
     capture: Capture,
     out_dir: Path,
@@ -280,20 +350,30 @@ def run_capture(
     frames: Iterable[int] | None = None,
     options: PipelineOptions = PipelineOptions(),
     on_frame: Callable[[FrameResult], None] | None = None,
+    workers: int | None = None,
 ) -> list[FrameResult]:
     """Reconstruct frames of a capture into ``out_dir``: ``keypoints3d.json`` and the per-frame ``log.jsonl``.
 
     Each frame's keypoints are written as :meth:`Reconstructor.keypoints` made them (no temporal tracking).
+    ``workers``: processes the frames are spread over (frames are independent); ``None`` = the usable
+    cores (1 for fewer than :data:`MIN_PARALLEL_FRAMES` frames), 1 = one after another in this process.
+    The results, the log (in frame order) and ``on_frame`` calls (in frame order) are the same either way,
+    apart from the timings; worker processes reopen the capture from ``capture.root``.
     """
     from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    rec = Reconstructor(capture, options)
+    frames = list(capture.frames if frames is None else frames)
+    workers = default_workers(len(frames)) if workers is None else workers
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    workers = min(workers, len(frames)) or 1  # no idle processes for a short selection
+    rec = Reconstructor(capture, options)  # checks the silhouette source here, before any process starts
+    stream = _frames_here(rec, frames) if workers == 1 else _frames_in_processes(capture, frames, options, workers)
     results: list[FrameResult] = []
-    with open(out_dir / "log.jsonl", "w") as log:
-        for f in capture.frames if frames is None else frames:
-            res = rec.keypoints(f)
+    with open(out_dir / "log.jsonl", "w") as log, contextlib.closing(stream):  # closing: stops the workers early on an error
+        for res in stream:
             results.append(res)
             log.write(json.dumps(res.log_record()) + "\n")
             log.flush()
@@ -313,4 +393,3 @@ def run_capture(
         fps=capture.fps,
     )
     return results
-
