@@ -93,7 +93,7 @@ def test_bad_worker_count(tmp_path, synthetic_capture):
 
 def test_cli_workers_option():
     p = build_parser()
-    assert p.parse_args(["run", "cap", "-o", "out"]).workers is None  # run_capture's default: the cores
+    assert p.parse_args(["run", "cap", "-o", "out"]).workers is None  # None: run_capture uses the usable cores
     assert p.parse_args(["run", "cap", "-o", "out", "--workers", "2"]).workers == 2
 
 

@@ -350,13 +350,16 @@ def run_capture(
     frames: Iterable[int] | None = None,
     options: PipelineOptions = PipelineOptions(),
     on_frame: Callable[[FrameResult], None] | None = None,
-    workers: int | None = None,
+    workers: int | None = 1,
 ) -> list[FrameResult]:
     """Reconstruct frames of a capture into ``out_dir``: ``keypoints3d.json`` and the per-frame ``log.jsonl``.
 
     Each frame's keypoints are written as :meth:`Reconstructor.keypoints` made them (no temporal tracking).
-    ``workers``: processes the frames are spread over (frames are independent); ``None`` = the usable
-    cores (1 for fewer than :data:`MIN_PARALLEL_FRAMES` frames), 1 = one after another in this process.
+    ``workers``: processes the frames are spread over (frames are independent); 1 (the default) = one
+    after another in this process; ``None`` = the usable cores (1 for fewer than
+    :data:`MIN_PARALLEL_FRAMES` frames), which is what ``hullpose run`` does. Worker processes are
+    spawned, so a script that asks for them must guard its entry point with
+    ``if __name__ == "__main__":``, as Python's multiprocessing requires.
     The results, the log (in frame order) and ``on_frame`` calls (in frame order) are the same either way,
     apart from the timings; worker processes reopen the capture from ``capture.root``.
     """
