@@ -212,10 +212,17 @@ def test_skeleton_writes_points(capture, tmp_path):
 
 
 # --- run ------------------------------------------------------------------------------------------------------------
+def _frame_records(out) -> list[dict]:
+    """``log.jsonl``'s frame records (its first line is the run header)."""
+    records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert "run" in records[0] and "frame" not in records[0]
+    return records[1:]
+
+
 def test_run_writes_log_and_keypoints(capture, tmp_path, capsys):
     out = tmp_path / "res"
     rc = main(["run", str(capture), "-o", str(out), *GRID])
-    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    log = _frame_records(out)
     assert [r["frame"] for r in log] == [0, 1, 2]
     assert all({"frame", "stage", "status", "reason", "timings_ms"} <= set(r) for r in log)
     assert rc in (EXIT_OK, EXIT_FRAMES_FAILED)
@@ -237,7 +244,7 @@ def test_run_says_once_that_keypoints_are_per_frame(capture, tmp_path, capsys, f
     text = captured.out.replace(str(tmp_path), "<tmp>").lower()
     for word in ("not implemented", "warning", "error", "missing"):
         assert word not in text, (word, captured.out)
-    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    log = _frame_records(out)
     assert len(log) == 3 and all(r["status"] in ("ok", "partial") and r["stage"] == "done" for r in log)
     assert all("missing_stage" not in r for r in log)
     doc = json.loads((out / "keypoints3d.json").read_text())
@@ -248,7 +255,7 @@ def test_run_says_once_that_keypoints_are_per_frame(capture, tmp_path, capsys, f
 def test_run_frame_selection(capture, tmp_path, spec, frames):
     out = tmp_path / "res"
     main(["run", str(capture), "-o", str(out), "--frames", spec, "--no-track", *GRID])
-    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    log = _frame_records(out)
     assert [r["frame"] for r in log] == frames
 
 
@@ -267,7 +274,7 @@ def test_demo(tmp_path, capsys):
     assert "not implemented" not in text and "missing" not in text and "stage '" not in text
     assert re.search(r"^MPJPE \d+\.\d mm, PCK@50mm ", out, re.M), out  # evaluated, not "not available"
     assert (tmp_path / "demo" / "capture" / "gt" / "keypoints3d.json").is_file()
-    assert len((tmp_path / "demo" / "result" / "log.jsonl").read_text().splitlines()) == 20
+    assert len(_frame_records(tmp_path / "demo" / "result")) == 20
 
 
 def test_exit_codes():

@@ -27,7 +27,7 @@ BROKEN_FRAME = 2
 
 def _log(out: Path) -> list[dict]:
     """``log.jsonl``'s records without their timings (the one thing allowed to differ)."""
-    records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()][1:]  # [0]: the run header
     for r in records:
         del r["timings_ms"]
     return records

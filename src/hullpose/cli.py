@@ -226,7 +226,8 @@ def build_parser() -> argparse.ArgumentParser:
     r = add(
         "run", "reconstruct the 18 keypoints of every frame of a capture",
         "Reconstruct a capture frame by frame; writes OUT/keypoints3d.json (18 keypoints per frame) and "
-        "OUT/log.jsonl (one record per frame: status, stage reached, reason, per-stage times).",
+        "OUT/log.jsonl (a run header, then one record per frame as it finishes: status, stage reached, reason, "
+        "per-stage times, keypoints; a killed run keeps them, and --resume carries on from them).",
     )  # fmt: skip
     _add_capture_options(r)
     r.add_argument("-o", "--out", type=Path, required=True, metavar="OUT", help="output folder (created)")
@@ -237,6 +238,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=_positive_int, default=None, metavar="N",
         help="frames are processed in N parallel processes; 1 = one after another in this process "
         f"(default: the number of usable cores, {default_workers(MIN_PARALLEL_FRAMES)} here; 1 for fewer than {MIN_PARALLEL_FRAMES} frames)",
+    )  # fmt: skip
+    r.add_argument(
+        "--resume", action="store_true",
+        help="keep the frames OUT/log.jsonl already holds (e.g. of a killed run) and reconstruct only the others; "
+        "refused if they were made from another capture or with other options (default: start over)",
     )  # fmt: skip
     _add_hull_options(r, thinning=True)
 
@@ -326,7 +332,13 @@ def _progress(console: Console) -> Progress:
 
 
 def _reconstruct(
-    cap: Capture, out: Path, frames: list[int], options: PipelineOptions, console: Console, workers: int | None = None
+    cap: Capture,
+    out: Path,
+    frames: list[int],
+    options: PipelineOptions,
+    console: Console,
+    workers: int | None = None,
+    resume: bool = False,
 ) -> list[FrameResult]:
     console.print(PER_FRAME_NOTE, highlight=False)
     with _progress(console) as progress:
@@ -335,7 +347,7 @@ def _reconstruct(
         def on_frame(res: FrameResult) -> None:
             progress.update(task, advance=1, last=f"frame {res.frame}: {res.status}")
 
-        return run_capture(cap, out, frames=frames, options=options, on_frame=on_frame, workers=workers)
+        return run_capture(cap, out, frames=frames, options=options, on_frame=on_frame, workers=workers, resume=resume)
 
 
 def summarize(results: Sequence[FrameResult], console: Console) -> None:
@@ -401,7 +413,7 @@ def cmd_run(args, console: Console) -> int:
     options = _options(args, cap)
     frames = parse_frames(args.frames, cap.frames)
     cap.fps = args.fps or known_fps(cap)[0]
-    results = _reconstruct(cap, args.out, frames, options, console, args.workers)  # --no-track changes nothing: there is no tracking
+    results = _reconstruct(cap, args.out, frames, options, console, args.workers, args.resume)  # --no-track changes nothing: there is no tracking
     summarize(results, console)
     console.print(f"wrote {args.out / 'keypoints3d.json'} and {args.out / 'log.jsonl'}", highlight=False)
     return exit_code(results)

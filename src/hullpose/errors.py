@@ -21,3 +21,7 @@ class CaptureError(HullposeError):
 
 class ReconstructionError(HullposeError):
     """A frame cannot be reconstructed (empty silhouette, disjoint frusta, empty hull)."""
+
+
+class ResumeError(HullposeError):
+    """A run cannot resume from an output folder's ``log.jsonl`` (other options, another capture, a damaged log)."""

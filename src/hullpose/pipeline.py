@@ -2,13 +2,14 @@
 
 silhouettes → bounding box and visual hull → 3D thinning → skeleton graph → 18-keypoint registration,
 and the exports. :class:`Reconstructor` runs the stages for one frame and times each; :func:`run_capture`
-streams a capture through it (or through one per worker process), logging every frame to ``log.jsonl``.
-Keypoints are per frame: there is no temporal tracking over frames (yet).
+streams a capture through it (or through one per worker process), logging every frame to ``log.jsonl``
+(its keypoints too, so a killed run can be resumed from it). Keypoints are per frame: there is no temporal tracking over frames (yet).
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import time
@@ -25,6 +26,7 @@ from hullpose.skeleton.thinning import thin_listed
 from hullpose.io.capture import Capture, open_capture
 from hullpose.hull.carving import visual_hull
 from hullpose.errors import CaptureError, HullposeError
+from hullpose.io.runlog import check_same_run, header_line, keypoints_from_log, keypoints_to_log, read_log
 from hullpose.hull.silhouettes import (
     AdaptiveBackground,
     RaggedParams,
@@ -92,7 +94,21 @@ class FrameResult:
             "reason": self.reason,
             "notes": self.notes,
             "timings_ms": {k: round(v * 1000, 2) for k, v in self.timings.items()},
+            "keypoints": keypoints_to_log(self.keypoints),
         }
+
+    @classmethod
+    def from_record(cls, record: dict) -> "FrameResult":
+        """The result a ``log.jsonl`` record holds (timings back in seconds), for resumed runs."""
+        return cls(
+            frame=record["frame"],
+            status=record["status"],
+            reason=record.get("reason", ""),
+            stage=record.get("stage", ""),
+            keypoints=keypoints_from_log(record.get("keypoints")),
+            timings={k: v / 1000 for k, v in record.get("timings_ms", {}).items()},
+            notes=list(record.get("notes", [])),
+        )
 
 
 class Reconstructor:
@@ -343,6 +359,38 @@ def _frames_here(rec: Reconstructor, frames: list[int]) -> Iterator[FrameResult]
         yield rec.keypoints(f)
 
 
+def run_header(capture: Capture, options: PipelineOptions) -> dict:
+    """What a run's frames are made from (the ``log.jsonl`` header): a resumed run must match it."""
+    return {
+        "capture": str(Path(capture.root).resolve()),
+        "up": capture.cameras.up,
+        "units": capture.cameras.units,
+        "options": dataclasses.asdict(options),
+    }
+
+
+def _resume_log(path: Path, run: dict, frames: list[int]) -> dict[int, FrameResult] | None:
+    """The results ``path`` already holds for ``frames``, after checking it was made the same way; cuts off
+    a last line cut short, so new records append cleanly. None: no log (or not even its header) to resume."""
+    if not path.exists():
+        return None
+    logged, records, end = read_log(path)
+    if logged is None:
+        return None
+    check_same_run(path, logged, run)
+    with open(path, "r+b") as f:
+        f.truncate(end)
+    wanted = set(frames)
+    return {r["frame"]: FrameResult.from_record(r) for r in records if r["frame"] in wanted}
+
+
+def _merged(frames: list[int], done: dict[int, FrameResult], stream: Iterator[FrameResult]) -> Iterator[tuple[FrameResult, bool]]:
+    """Every frame's result in frame order, each with whether it is new: logged ones from ``done``, the
+    others from ``stream`` (which yields the frames not in ``done``, in order)."""
+    for f in frames:
+        yield (done[f], False) if f in done else (next(stream), True)
+
+
 def run_capture(
     capture: Capture,
     out_dir: Path,
@@ -351,6 +399,7 @@ def run_capture(
     options: PipelineOptions = PipelineOptions(),
     on_frame: Callable[[FrameResult], None] | None = None,
     workers: int | None = 1,
+    resume: bool = False,
 ) -> list[FrameResult]:
     """Reconstruct frames of a capture into ``out_dir``: ``keypoints3d.json`` and the per-frame ``log.jsonl``.
 
@@ -362,24 +411,38 @@ def run_capture(
     ``if __name__ == "__main__":``, as Python's multiprocessing requires.
     The results, the log (in frame order) and ``on_frame`` calls (in frame order) are the same either way,
     apart from the timings; worker processes reopen the capture from ``capture.root``.
+
+    ``resume``: keep the frames an existing ``out_dir/log.jsonl`` already holds (a killed run's), reconstruct
+    only the others and append their records; the keypoints file is then the one an uninterrupted run
+    writes. Raises :class:`~hullpose.errors.ResumeError` if the log was made from another capture or with
+    other options. Without ``resume`` an existing log is overwritten.
     """
     from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     frames = list(capture.frames if frames is None else frames)
-    workers = default_workers(len(frames)) if workers is None else workers
+    log_path = out_dir / "log.jsonl"
+    run = run_header(capture, options)
+    kept = _resume_log(log_path, run, frames) if resume else None
+    done = kept or {}
+    todo = [f for f in frames if f not in done]
+    workers = default_workers(len(todo)) if workers is None else workers
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
-    workers = min(workers, len(frames)) or 1  # no idle processes for a short selection
+    workers = min(workers, len(todo)) or 1  # no idle processes for a short selection
     rec = Reconstructor(capture, options)  # checks the silhouette source here, before any process starts
-    stream = _frames_here(rec, frames) if workers == 1 else _frames_in_processes(capture, frames, options, workers)
+    stream = _frames_here(rec, todo) if workers == 1 else _frames_in_processes(capture, todo, options, workers)
     results: list[FrameResult] = []
-    with open(out_dir / "log.jsonl", "w") as log, contextlib.closing(stream):  # closing: stops the workers early on an error
-        for res in stream:
-            results.append(res)
-            log.write(json.dumps(res.log_record()) + "\n")
+    with open(log_path, "w" if kept is None else "a") as log, contextlib.closing(stream):  # closing: stops the workers early on an error
+        if kept is None:
+            log.write(header_line(run))
             log.flush()
+        for res, new in _merged(frames, done, stream):
+            results.append(res)
+            if new:
+                log.write(json.dumps(res.log_record()) + "\n")
+                log.flush()
             if on_frame is not None:
                 on_frame(res)
     kp = np.full((len(results), len(KEYPOINT_NAMES), 4), np.nan)

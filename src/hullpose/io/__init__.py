@@ -12,6 +12,7 @@ Results
     KEYPOINT_NAMES, BONES, write_keypoints, read_keypoints     the 18-keypoint ``keypoints3d.json``
     write_ply_mesh, write_ply_points, write_obj                hull meshes and skeleton point clouds
     draw_keypoints                                             the skeleton over a camera image
+    runlog (module)                                            ``log.jsonl``: header, records' keypoints, reading back
 """
 
 from hullpose.io.calibration import (
