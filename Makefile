@@ -41,6 +41,7 @@ bench: $(STAMP)
 	$(VPY) benchmarks/bench_synthetic.py
 	$(VPY) benchmarks/bench_pipeline.py --step 3 --per-keypoint
 	$(VPY) benchmarks/bench_throughput.py
+	$(VPY) benchmarks/bench_memory.py
 
 clean-venv:
 	rm -rf $(VENV)

@@ -356,3 +356,68 @@ def test_eval_prints_the_accuracy_table(capture, tmp_path, capsys):
 def test_eval_of_a_missing_file_is_one_error_line(capture, tmp_path, capsys):
     assert main(["eval", str(tmp_path / "nothing.json"), str(capture)]) == EXIT_USAGE
     assert len(error_lines(capsys.readouterr().err)) == 1
+
+
+# --- progress and --quiet ------------------------------------------------------------------------------------------
+def _terminal(monkeypatch) -> None:
+    """Make rich treat the captured stdout as a wide terminal, so the progress bar is drawn."""
+    monkeypatch.setenv("TTY_COMPATIBLE", "1")
+    monkeypatch.setenv("COLUMNS", "160")
+
+
+def test_run_progress_shows_frames_per_second(capture, tmp_path, capsys, monkeypatch):
+    _terminal(monkeypatch)
+    assert main(["run", str(capture), "-o", str(tmp_path / "res"), "--workers", "1", *GRID]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert re.search(r"\d+\.\d frames/s", out), out
+    assert "3/3" in out and "frame 2: ok" in out and "frames: 3" in out
+
+
+@pytest.mark.parametrize("command", ["run", "demo"])
+def test_quiet_prints_only_where_results_are(capture, tmp_path, capsys, monkeypatch, command):
+    _terminal(monkeypatch)
+    out_dir = tmp_path / "res"
+    if command == "run":
+        argv, last = ["run", str(capture), "-o", str(out_dir), "--workers", "1", "-q", *GRID], "wrote "
+    else:
+        argv, last = ["demo", str(out_dir), "--quiet", *GRID], "results: "
+    assert main(argv) == EXIT_OK
+    captured = capsys.readouterr()
+    lines = [line for line in captured.out.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(last) and "keypoints3d.json" in lines[0], captured.out
+    assert "\x1b" not in captured.out and "frames/s" not in captured.out and PER_FRAME_NOTE not in captured.out
+    assert captured.err == ""
+    result = out_dir if command == "run" else out_dir / "result"
+    assert len(_frame_records(result)) == (3 if command == "run" else 20)
+
+
+def test_quiet_reports_failed_frames_on_stderr(capture, tmp_path, capsys):
+    cap = tmp_path / "cap"
+    shutil.copytree(capture, cap)
+    empty = np.zeros((120, 160), np.uint8)
+    import cv2
+
+    for cam in ("01", "02", "03", "04"):
+        cv2.imwrite(str(cap / "mask" / cam / "000001.png"), empty)
+    out = tmp_path / "res"
+    assert main(["run", str(cap), "-o", str(out), "--workers", "1", "-q", "--silhouettes", "mask", *GRID]) == EXIT_FRAMES_FAILED
+    captured = capsys.readouterr()
+    assert error_lines(captured.err) == ["hullpose: error: 1 of 3 frames failed (see log.jsonl for the reason of each)"]
+    assert [line for line in captured.out.splitlines() if line.strip()] == [f"wrote {out / 'keypoints3d.json'} and {out / 'log.jsonl'}"]
+
+
+class _FakeTask:
+    """Just the speed fields of a rich task that :class:`cli.FramesPerSecondColumn` reads."""
+
+    def __init__(self, speed, finished_speed=None) -> None:
+        self.speed, self.finished_speed = speed, finished_speed
+
+
+def test_frames_per_second_column():
+    column = cli.FramesPerSecondColumn()
+    assert column.render(_FakeTask(None)).plain == "? frames/s"
+    assert column.render(_FakeTask(12.345)).plain == "12.3 frames/s"
+    assert column.render(_FakeTask(None, finished_speed=4.0)).plain == "4.0 frames/s"
+    progress = cli._progress(cli.Console())
+    assert any(isinstance(c, cli.FramesPerSecondColumn) for c in progress.columns)
+    assert any(isinstance(c, cli.TimeRemainingColumn) for c in progress.columns)

@@ -21,8 +21,18 @@ from typing import Callable, Sequence
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    ProgressColumn,
+    Task,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table, box
+from rich.text import Text
 
 import hullpose
 from hullpose.io.capture import Capture, open_capture
@@ -194,6 +204,15 @@ def _add_hull_options(p: argparse.ArgumentParser, *, thinning: bool = False) -> 
         )  # fmt: skip
 
 
+def _add_quiet_option(p: argparse.ArgumentParser) -> None:
+    """``-q/--quiet``: errors and the final line saying where the results are, nothing else."""
+    p.add_argument(
+        "-q", "--quiet", action="store_true",
+        help="print only errors (on stderr, including a count of failed frames) and the final line "
+        "naming the files written: no progress bar, per-frame status or summary table (default: off)",
+    )  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks on errors")
@@ -222,6 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     d.add_argument("out", nargs="?", type=Path, default=Path("hullpose-demo"), metavar="OUT", help="output folder (default: %(default)s)")
     d.add_argument("--grid-height", type=int, default=DEFAULT_GRID_HEIGHT, metavar="N", help="voxels along the longest side of the bounding box (default: %(default)s voxels)")
+    _add_quiet_option(d)
 
     r = add(
         "run", "reconstruct the 18 keypoints of every frame of a capture",
@@ -245,6 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
         "refused if they were made from another capture or with other options (default: start over)",
     )  # fmt: skip
     _add_hull_options(r, thinning=True)
+    _add_quiet_option(r)
 
     i = add("info", "describe a capture: calibration, cameras, sources, frames", "Print what a capture folder holds and any frames missing from some cameras.")
     _add_capture_options(i)
@@ -318,17 +339,41 @@ def _check_frame(cap: Capture, frame: int) -> None:
         raise HullposeError(f"--frame {frame} is not in the capture (frames {fr[0]}..{fr[-1]}, {len(fr)} in all)")
 
 
+class FramesPerSecondColumn(ProgressColumn):
+    """The task's speed in frames per second (rich's moving estimate; its last one once finished)."""
+
+    def render(self, task: Task) -> Text:
+        speed = task.finished_speed or task.speed
+        text = "? frames/s" if speed is None else f"{speed:.1f} frames/s"
+        return Text(text, style="progress.data.speed")
+
+
 def _progress(console: Console) -> Progress:
+    """The bar of ``run`` and ``demo``: frames done, the last frame's status, frames/s, time spent and left."""
     return Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
         TextColumn("{task.fields[last]}"),
+        FramesPerSecondColumn(),
         TimeElapsedColumn(),
+        TextColumn("eta"),
         TimeRemainingColumn(),
         console=console,
-        disable=not console.is_terminal,
+        disable=not console.is_terminal or console.quiet,
     )
+
+
+def _chatter(console: Console, quiet: bool) -> Console:
+    """The console for everything but errors and the final line: ``console``, or a silent one if ``quiet``."""
+    return Console(quiet=True) if quiet else console
+
+
+def _report_failed(results: Sequence[FrameResult], err: Console) -> None:
+    """One line on stderr if frames failed (the only trace of them under ``--quiet``)."""
+    failed = sum(r.status == "failed" for r in results)
+    if failed:
+        _error(err, f"{failed} of {len(results)} frames failed (see log.jsonl for the reason of each)")
 
 
 def _reconstruct(
@@ -372,8 +417,9 @@ def summarize(results: Sequence[FrameResult], console: Console) -> None:
 
 
 # --- commands -----------------------------------------------------------------------------------------------
-def cmd_demo(args, console: Console) -> int:
+def cmd_demo(args, console: Console, err: Console) -> int:
     out: Path = args.out
+    final, console = console, _chatter(console, args.quiet)
     cap_dir, res_dir = out / "capture", out / "result"
     spec = DEMO_CAPTURE
     console.print(
@@ -404,18 +450,23 @@ def cmd_demo(args, console: Console) -> int:
             f"MPJPE {ev.mpjpe_mm:.1f} mm, PCK@50mm {100 * ev.pck50:.1f} %, PCK@100mm {100 * ev.pck100:.1f} %, "
             f"found {100 * ev.presence:.1f} %, L/R swapped {100 * ev.swapped:.1f} % ({ev.frames} frames)"
         )
-    console.print(f"results: {res_dir / 'keypoints3d.json'}, {res_dir / 'log.jsonl'}", highlight=False)
+    if args.quiet:
+        _report_failed(results, err)
+    final.print(f"results: {res_dir / 'keypoints3d.json'}, {res_dir / 'log.jsonl'}", highlight=False, soft_wrap=True)
     return exit_code(results)
 
 
-def cmd_run(args, console: Console) -> int:
+def cmd_run(args, console: Console, err: Console) -> int:
     cap = _open(args)
     options = _options(args, cap)
     frames = parse_frames(args.frames, cap.frames)
     cap.fps = args.fps or known_fps(cap)[0]
-    results = _reconstruct(cap, args.out, frames, options, console, args.workers, args.resume)  # --no-track changes nothing: there is no tracking
-    summarize(results, console)
-    console.print(f"wrote {args.out / 'keypoints3d.json'} and {args.out / 'log.jsonl'}", highlight=False)
+    talk = _chatter(console, args.quiet)
+    results = _reconstruct(cap, args.out, frames, options, talk, args.workers, args.resume)  # --no-track changes nothing: there is no tracking
+    summarize(results, talk)
+    if args.quiet:
+        _report_failed(results, err)
+    console.print(f"wrote {args.out / 'keypoints3d.json'} and {args.out / 'log.jsonl'}", highlight=False, soft_wrap=True)
     return exit_code(results)
 
 
@@ -540,8 +591,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         console.width = 120  # rich would wrap tables at 80 columns when writing to a file or a pipe
     err = Console(stderr=True, highlight=False)
     commands = {
-        "demo": lambda: cmd_demo(args, console),
-        "run": lambda: cmd_run(args, console),
+        "demo": lambda: cmd_demo(args, console, err),
+        "run": lambda: cmd_run(args, console, err),
         "info": lambda: cmd_info(args, console),
         "synth": lambda: cmd_synth(args, console),
         "hull": lambda: cmd_hull(args, console),
