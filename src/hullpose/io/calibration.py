@@ -19,6 +19,7 @@ Formats (auto-detected by :func:`load_calibration` from a capture folder):
 from __future__ import annotations
 
 import sys
+import warnings
 from pathlib import Path
 from typing import Callable
 
@@ -49,10 +50,21 @@ def _open_fs(path: Path) -> cv2.FileStorage:
         raise CalibrationError(f"{path}: not a readable OpenCV FileStorage file ({detail.strip()})") from None
     if not fs.isOpened():
         raise CalibrationError(f"{path}: not a readable OpenCV FileStorage file")
+    root = fs.root()
+    if not root.empty() and not root.isMap():  # a top-level list or scalar: getNode() would assert in OpenCV
+        raise CalibrationError(f"{path}: not an OpenCV FileStorage mapping of named keys (its top level is a list or a value)")
     return fs
 
 
 def _fs_mat(fs: cv2.FileStorage, key: str, path: Path, shapes: tuple[tuple[int, ...], ...], required: bool = True):
+    try:
+        return _fs_mat_unchecked(fs, key, path, shapes, required)
+    except cv2.error as exc:  # a malformed node (e.g. an !!opencv-matrix whose data does not match rows x cols)
+        detail = (getattr(exc, "err", None) or str(exc)).strip().splitlines()[-1]
+        raise CalibrationError(f"{path}: key '{key}' is malformed ({detail})") from None
+
+
+def _fs_mat_unchecked(fs: cv2.FileStorage, key: str, path: Path, shapes: tuple[tuple[int, ...], ...], required: bool):
     node = fs.getNode(key)
     if node.empty() or node.isNone():
         if required:
@@ -61,7 +73,10 @@ def _fs_mat(fs: cv2.FileStorage, key: str, path: Path, shapes: tuple[tuple[int, 
     mat = node.mat() if node.isMap() else None
     if mat is None:
         if node.isSeq():
-            mat = np.array([node.at(i).real() for i in range(node.size())])
+            items = [node.at(i) for i in range(node.size())]
+            if not all(v.isInt() or v.isReal() for v in items):  # real() of a string or a list is DBL_MAX / 0
+                raise CalibrationError(f"{path}: key '{key}' is a list with non-numeric entries")
+            mat = np.array([v.real() for v in items])
         else:
             raise CalibrationError(f"{path}: key '{key}' is not a matrix")
     mat = np.asarray(mat, dtype=float)
@@ -115,7 +130,10 @@ def read_easymocap(intri: Path, extri: Path) -> list[Camera]:
         h = fi.getNode(f"H_{name}")
         w = fi.getNode(f"W_{name}")
         if not h.empty() and not w.empty():
-            size = (int(w.real()), int(h.real()))
+            for key, node in ((f"W_{name}", w), (f"H_{name}", h)):
+                if not (node.isInt() or node.isReal()):  # real() of a string is DBL_MAX, not an error
+                    raise CalibrationError(f"{intri}: '{key}' must be a number of pixels")
+            size = (w.real(), h.real())  # Camera checks they are positive integers (not NaN / infinite)
         _camera(name, K, dist, np.eye(3), np.zeros(3), size, intri)  # intrinsics: blame the file they come from
         cams.append(_camera(name, K, dist, rot, t, size, extri))
     return cams
@@ -173,7 +191,9 @@ def decompose_projection(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
 def read_projection_matrix(path: Path) -> np.ndarray:
     path = Path(path)
     try:
-        P = np.loadtxt(path, ndmin=2)
+        with warnings.catch_warnings():  # an empty file warns, then fails the shape check below
+            warnings.simplefilter("ignore", UserWarning)
+            P = np.loadtxt(path, ndmin=2)
     except (ValueError, OSError) as exc:
         raise CalibrationError(f"{path}: not a text matrix ({exc})") from None
     if P.size == 12 and P.shape != (3, 4):
@@ -219,7 +239,7 @@ def read_opencv_camera(path: Path) -> Camera:
     R = _rotation(_fs_mat(fs, "Rotation", path, ((3,), (3, 3))))
     t = _fs_mat(fs, "Translation", path, ((3,),))
     size_node = _fs_mat(fs, "ImageSize", path, ((2,),), required=False)
-    size = tuple(int(v) for v in size_node) if size_node is not None else None
+    size = tuple(size_node) if size_node is not None else None  # Camera checks and rounds them
     return _camera(path.stem, K, dist, R, t, size, path)
 
 
@@ -267,7 +287,7 @@ def read_toml(path: Path) -> list[Camera]:
             R = np.array(sec["rotation"], dtype=float)
             t = np.array(sec["translation"], dtype=float)
             dist = np.array(sec.get("distortions", []), dtype=float)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:  # OverflowError: an integer beyond float range
             raise CalibrationError(f"{path}: [{key}] has a malformed matrix ({exc})") from None
         if K.shape != (3, 3):
             raise CalibrationError(f"{path}: [{key}] 'matrix' has shape {K.shape}, expected (3, 3)")

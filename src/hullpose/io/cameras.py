@@ -94,7 +94,7 @@ class Camera:
         if self.size is not None:
             try:
                 w, h = (int(round(float(v))) for v in self.size)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):  # not two numbers, or NaN / infinite
                 raise CalibrationError(f"camera {self.name}: image size must be (width, height), got {self.size!r}") from None
             if w <= 0 or h <= 0:
                 raise CalibrationError(f"camera {self.name}: image size must be positive, got {self.size}")

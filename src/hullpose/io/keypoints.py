@@ -96,25 +96,58 @@ def read_keypoints(path: Path) -> tuple[list[int], np.ndarray, dict]:
     path = Path(path)
     try:
         doc = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise HullposeError(f"{path}: not a readable keypoints3d.json ({exc})") from None
+    if not isinstance(doc, dict):
+        raise HullposeError(f"{path}: a keypoints3d.json must be a JSON object, got {type(doc).__name__}")
     names = doc.get("keypoints")
-    if names is None or list(names) != list(KEYPOINT_NAMES):
-        raise HullposeError(f"{path}: 'keypoints' must list the 18 hullpose keypoints in order, got {names}")
+    if not isinstance(names, list) or names != list(KEYPOINT_NAMES):
+        raise HullposeError(f"{path}: 'keypoints' must list the 18 hullpose keypoints in order, got {_short(names)}")
+    entries = doc.get("frames", [])
+    if not isinstance(entries, list):
+        raise HullposeError(f"{path}: 'frames' must be a list, got {type(entries).__name__}")
     frames, rows = [], []
-    for entry in doc.get("frames", []):
+    for n, entry in enumerate(entries):
+        if not isinstance(entry, dict) or "keypoints3d" not in entry or "frame" not in entry:
+            raise HullposeError(f"{path}: frames[{n}] must be an object with 'frame' and 'keypoints3d'")
+        frame = entry["frame"]
+        if isinstance(frame, float) and frame.is_integer():
+            frame = int(frame)
+        if not isinstance(frame, int) or isinstance(frame, bool):
+            raise HullposeError(f"{path}: frames[{n}] has frame {_short(frame)}, expected an integer")
         pts = entry["keypoints3d"]
-        if len(pts) != len(KEYPOINT_NAMES):
-            raise HullposeError(f"{path}: frame {entry.get('frame')} has {len(pts)} keypoints, expected 18")
+        if not isinstance(pts, list) or len(pts) != len(KEYPOINT_NAMES):
+            got = f"{len(pts)} keypoints" if isinstance(pts, list) else f"keypoints3d {_short(pts)}"
+            raise HullposeError(f"{path}: frame {frame} has {got}, expected a list of 18")
         arr = np.full((len(KEYPOINT_NAMES), 4), np.nan)
         for j, p in enumerate(pts):
-            xyz = [np.nan if v is None else float(v) for v in p[:3]]
-            conf = float(p[3]) if len(p) > 3 else 1.0
+            if not isinstance(p, list) or len(p) not in (3, 4):
+                raise HullposeError(
+                    f"{path}: frame {frame} keypoint {KEYPOINT_NAMES[j]} must be [x, y, z] or [x, y, z, confidence], got {_short(p)}"
+                )
+            try:
+                xyz = [np.nan if v is None else _number(v) for v in p[:3]]
+                conf = _number(p[3]) if len(p) > 3 else 1.0
+            except (TypeError, ValueError, OverflowError):
+                raise HullposeError(f"{path}: frame {frame} keypoint {KEYPOINT_NAMES[j]} has a non-numeric value in {_short(p)}") from None
             if any(math.isnan(v) for v in xyz):
                 conf = 0.0
             arr[j] = [*xyz, conf]
-        frames.append(int(entry["frame"]))
+        frames.append(frame)
         rows.append(arr)
     header = {k: v for k, v in doc.items() if k != "frames"}
     kp = np.stack(rows) if rows else np.zeros((0, len(KEYPOINT_NAMES), 4))
     return frames, kp, header
+
+
+def _number(v) -> float:
+    """A JSON number as a float (booleans and strings are not numbers)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise TypeError(f"not a number: {v!r}")
+    return float(v)
+
+
+def _short(value, limit: int = 60) -> str:
+    """``repr`` of a value cut to ``limit`` characters, for one-line error messages."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
