@@ -417,8 +417,6 @@ def run_capture(
     writes. Raises :class:`~hullpose.errors.ResumeError` if the log was made from another capture or with
     other options. Without ``resume`` an existing log is overwritten.
     """
-    from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     frames = list(capture.frames if frames is None else frames)
@@ -427,10 +425,7 @@ def run_capture(
     kept = _resume_log(log_path, run, frames) if resume else None
     done = kept or {}
     todo = [f for f in frames if f not in done]
-    workers = default_workers(len(todo)) if workers is None else workers
-    if workers < 1:
-        raise ValueError(f"workers must be at least 1, got {workers}")
-    workers = min(workers, len(todo)) or 1  # no idle processes for a short selection
+    workers = _worker_count(workers, len(todo))
     rec = Reconstructor(capture, options)  # checks the silhouette source here, before any process starts
     stream = _frames_here(rec, todo) if workers == 1 else _frames_in_processes(capture, todo, options, workers)
     results: list[FrameResult] = []
@@ -445,17 +440,25 @@ def run_capture(
                 log.flush()
             if on_frame is not None:
                 on_frame(res)
+    _write_results(out_dir / "keypoints3d.json", results, capture)
+    return results
+
+
+def _worker_count(workers: int | None, n_frames: int) -> int:
+    """How many processes ``run_capture`` uses for ``n_frames`` frames (``None``: :func:`default_workers`)."""
+    workers = default_workers(n_frames) if workers is None else workers
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    return min(workers, n_frames) or 1  # no idle processes for a short selection
+
+
+def _write_results(path: Path, results: list[FrameResult], capture: Capture) -> None:
+    """``keypoints3d.json`` of the results, in their order (confidence 0 and NaN for a failed frame)."""
+    from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
+
     kp = np.full((len(results), len(KEYPOINT_NAMES), 4), np.nan)
     kp[..., 3] = 0
     for i, r in enumerate(results):
         if r.keypoints is not None:
             kp[i] = r.keypoints
-    write_keypoints(
-        out_dir / "keypoints3d.json",
-        [r.frame for r in results],
-        kp,
-        units=capture.cameras.units,
-        up=capture.cameras.up,
-        fps=capture.fps,
-    )
-    return results
+    write_keypoints(path, [r.frame for r in results], kp, units=capture.cameras.units, up=capture.cameras.up, fps=capture.fps)
