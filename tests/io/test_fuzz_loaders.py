@@ -26,9 +26,17 @@ from hullpose.io.capture import open_capture, read_image
 from hullpose.io.keypoints import KEYPOINT_NAMES, read_keypoints, write_keypoints
 from hullpose.synthetic import ring_cameras, write_capture
 
-#: Few examples so the file stays fast; HULLPOSE_FUZZ_EXAMPLES=1000 for a longer hunt.
+#: Few examples so the file stays fast; HULLPOSE_FUZZ_EXAMPLES=1000 for a longer, random hunt. The short
+#: run is derandomized, the same examples every time, so that a failure in CI can be reproduced: a damaged
+#: matrix once made OpenCV abort the whole process, which leaves no report of the input behind (see
+#: test_opencv_matrix_without_cols_is_a_calibration_error).
 N_EXAMPLES = int(os.environ.get("HULLPOSE_FUZZ_EXAMPLES", "40"))
-FUZZ = settings(max_examples=N_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=N_EXAMPLES,
+    deadline=None,
+    derandomize="HULLPOSE_FUZZ_EXAMPLES" not in os.environ,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 
 
 # --- byte mutations ----------------------------------------------------------------------------------------
@@ -384,3 +392,15 @@ def test_truncated_videos_are_capture_errors(video_capture, tmp_path):
             cap = open_capture(root)
             for f in cap.frames:
                 cap.read_image(1, f)
+
+
+@pytest.mark.parametrize("suffix", [".yml", ".xml"])
+def test_opencv_matrix_without_cols_is_a_calibration_error(tmp_path, suffix):
+    """A damaged !!opencv-matrix (no ``cols``) made OpenCV corrupt its heap and abort the process; it is
+    refused before OpenCV reads it. (The fuzzing found it in a YAML file named .xml.)"""
+    valid = VALID_CALIB["opencv"][sorted(VALID_CALIB["opencv"])[0]]
+    assert b"cols:" in valid
+    path = tmp_path / f"cam{suffix}"
+    path.write_bytes(valid.replace(b"cols:", b"\x93ols:", 1))
+    with pytest.raises(CalibrationError, match="opencv-matrix"):
+        cal.read_opencv_camera(path)

@@ -18,6 +18,8 @@ Formats (auto-detected by :func:`load_calibration` from a capture folder):
 
 from __future__ import annotations
 
+import re
+
 import sys
 import warnings
 from pathlib import Path
@@ -70,6 +72,8 @@ def _fs_mat_unchecked(fs: cv2.FileStorage, key: str, path: Path, shapes: tuple[t
         if required:
             raise CalibrationError(f"{path}: missing key '{key}'")
         return None
+    if node.isMap():
+        _check_matrix_node(node, key, path)
     mat = node.mat() if node.isMap() else None
     if mat is None:
         if node.isSeq():
@@ -85,6 +89,23 @@ def _fs_mat_unchecked(fs: cv2.FileStorage, key: str, path: Path, shapes: tuple[t
         if is_vector or mat.shape == shape:
             return mat.reshape(shape)
     raise CalibrationError(f"{path}: '{key}' has shape {mat.shape}, expected one of {list(shapes)}")
+
+
+def _check_matrix_node(node: cv2.FileNode, key: str, path: Path) -> None:
+    """Refuse an ``!!opencv-matrix`` map whose rows, cols, dt and data do not agree, before OpenCV reads it.
+
+    OpenCV does not check them: a matrix without ``cols`` (a damaged file) corrupted the heap in
+    ``FileNode.mat()`` and aborted the process, which no ``except`` can catch.
+    """
+    rows, cols, dt, data = (node.getNode(k) for k in ("rows", "cols", "dt", "data"))
+    ok = rows.isInt() and cols.isInt() and dt.isString() and data.isSeq()
+    if ok:
+        channels = re.match(r"\s*(\d*)", dt.string()).group(1)
+        n_rows, n_cols = int(rows.real()), int(cols.real())
+        ok = 0 <= n_rows <= 4096 and 0 <= n_cols <= 4096 and data.size() == n_rows * n_cols * int(channels or 1)
+        ok = ok and all(data.at(i).isInt() or data.at(i).isReal() for i in range(data.size()))
+    if not ok:
+        raise CalibrationError(f"{path}: key '{key}' is not a well-formed opencv-matrix (rows, cols, dt and data must agree)")
 
 
 def _rotation(vec_or_mat: np.ndarray) -> np.ndarray:
