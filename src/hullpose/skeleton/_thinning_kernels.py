@@ -519,12 +519,33 @@ def skeleton_into(code, out, lo, hi, ext):
 
 
 @njit(cache=True)
+def _prepare(vol, fixed):
+    """The foreground's box and rows' extents, its padded row-code volume and its border points (the
+    initial candidates): ``(lo, hi, ext, code, ny, nz, cand, ncand)``; ``hi[0] == 0`` when it is empty."""
+    lo, hi, ext = bounding_box(vol)
+    ny, nz = hi[1] - lo[1] + 2, hi[2] - lo[2] + 2
+    if hi[0] == 0:
+        return lo, hi, ext, np.zeros(0, np.uint8), ny, nz, np.zeros(0, np.int32), 0
+    code, nfg = codes_from_volume(vol, fixed, lo, hi, ext)
+    cand, ncand = initial_candidates(code, ny, nz, nfg, lo, hi, ext)
+    return lo, hi, ext, code, ny, nz, cand, ncand
+
+
+@njit(cache=True)
 def thin_volume(vol, fixed, dir_sets, table, out, fewest_first=True):
     """Thin a 0/1 uint8 volume into `out` (uint8 or a bool array's uint8 view, background on entry; may be
     `vol` itself); `fixed` (nonzero = never deleted, `vol`'s shape) may be empty. Voxels outside the
     volume are background. Returns the number of deleted voxels.
+
+    Crops to the foreground's bounding box, builds its padded row-code volume and initial candidates,
+    runs :func:`thin_codes` and writes the skeleton back.
     """
-    return thin_volume_listed(vol, fixed, dir_sets, table, out, fewest_first)[0]
+    lo, hi, ext, code, ny, nz, cand, ncand = _prepare(vol, fixed)
+    if hi[0] == 0:
+        return 0
+    deleted = thin_codes(code, ny, nz, dir_sets, table, cand, ncand, fewest_first)
+    skeleton_into(code, out, lo, hi, ext)
+    return deleted
 
 
 @njit(cache=True)
@@ -533,16 +554,10 @@ def thin_volume_listed(vol, fixed, dir_sets, table, out, fewest_first=True):
     the volume's border points before thinning (foreground with a background 6-neighbour, outside the
     volume counting as background: its surface), the skeleton's voxels, and the volume's voxels whose
     indices are all even (the volume subsampled by 2), read while the volume is in the cache.
-
-    Crops to the foreground's bounding box, builds its padded row-code volume and initial candidates (the
-    border points), runs :func:`thin_codes` and writes the skeleton back.
     """
-    lo, hi, ext = bounding_box(vol)
+    lo, hi, ext, code, ny, nz, cand, ncand = _prepare(vol, fixed)
     if hi[0] == 0:
         return 0, np.zeros((0, 3), np.int64), np.zeros((0, 3), np.int64), np.zeros((0, 3), np.int64)
-    code, nfg = codes_from_volume(vol, fixed, lo, hi, ext)
-    ny, nz = hi[1] - lo[1] + 2, hi[2] - lo[2] + 2
-    cand, ncand = initial_candidates(code, ny, nz, nfg, lo, hi, ext)
     border = _voxels_of_codes(cand[:ncand], lo, ny, nz)  # before thin_codes reuses the list
     even = _even_voxels(vol, lo, hi, ext)  # while the volume is in the cache
     deleted = thin_codes(code, ny, nz, dir_sets, table, cand, ncand, fewest_first)

@@ -189,7 +189,9 @@ def thin(volume, *, method: str = "2-subiteration", fixed=None) -> np.ndarray:
     >>> int(skel.sum()) < int(bar.sum()), bool(skel[3, 3, 10])
     (True, True)
     """
-    return thin_listed(volume, method=method, fixed=fixed).skeleton
+    vol, pinned, dir_sets, out = _kernel_inputs(volume, method, fixed)
+    _k.thin_volume(vol, pinned, dir_sets, simple_table(), out.view(np.uint8))
+    return out
 
 
 @dataclass(frozen=True)
@@ -211,6 +213,13 @@ def thin_listed(volume, *, method: str = "2-subiteration", fixed=None) -> Thinne
     model needs them, and scanning a 4 MB grid for each took 1-4 ms a frame once the grid had left the
     cache. Same parameters and errors as :func:`thin`.
     """
+    vol, pinned, dir_sets, out = _kernel_inputs(volume, method, fixed)
+    _, surface, voxels, even = _k.thin_volume_listed(vol, pinned, dir_sets, simple_table(), out.view(np.uint8))
+    return Thinned(out, surface, voxels, even)
+
+
+def _kernel_inputs(volume, method: str, fixed) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The thinning kernels' arguments: the volume and anchors as uint8, the direction sets, the output."""
     arr = _as_volume(volume)
     if method not in METHODS:
         raise ValueError(f"unknown thinning method {method!r}; expected one of {sorted(METHODS)}")
@@ -222,12 +231,10 @@ def thin_listed(volume, *, method: str = "2-subiteration", fixed=None) -> Thinne
         pinned = np.ascontiguousarray(fixed).view(np.uint8)
     else:
         pinned = np.zeros((0, 0, 0), dtype=np.uint8)
-    out = np.zeros(arr.shape, dtype=bool)
     dir_sets = np.array(
         [sum(1 << _k.DIRECTIONS.index(d) for d in dirs) for dirs in METHODS[method]], dtype=np.int64
     )
-    _, surface, voxels, even = _k.thin_volume_listed(vol, pinned, dir_sets, simple_table(), out.view(np.uint8))
-    return Thinned(out, surface, voxels, even)
+    return vol, pinned, dir_sets, np.zeros(arr.shape, dtype=bool)
 
 
 def _pattern_of(neighbourhood) -> int:
