@@ -81,23 +81,6 @@ def _surface_kernel(o, rows, slabs, room):  # pragma: no cover - compiled
 
 
 @dataclass(frozen=True)
-class HullSurface:
-    """What the body model reads of the hull alone (no skeleton needed), computed once per frame."""
-
-    index: VoxelIndex  # the hull's surface voxels
-    sub: np.ndarray  # the hull's voxels, every second one along each axis, for centroids and sections
-    centre: np.ndarray  # the centroid of ``sub``
-    floor: float  # the height of the hull's lowest voxel along ``up`` (the floor, most of the time)
-
-    @classmethod
-    def of(cls, hull_occupancy: np.ndarray, up: np.ndarray, lists: tuple[np.ndarray, np.ndarray] | None = None) -> "HullSurface":
-        """``lists``: the hull's surface voxels and its even voxels, in C order, when known (the thinning
-        lists them: :func:`hullpose.skeleton.thinning.thin_listed`)."""
-        surface, sub = surface_and_subsample(hull_occupancy) if lists is None else lists
-        return cls(VoxelIndex(surface), sub, sub.mean(axis=0), float((sub @ up).min()))
-
-
-@dataclass(frozen=True)
 class HullCues:
     """What every registration pass reads from the hull, computed once per frame."""
 
@@ -111,12 +94,11 @@ class HullCues:
 
     @classmethod
     def of(cls, hull_occupancy: np.ndarray, skeleton_points: np.ndarray, up: np.ndarray, lists: tuple[np.ndarray, np.ndarray] | None = None) -> "HullCues":
-        return cls.around(HullSurface.of(hull_occupancy, up, lists), skeleton_points)
-
-    @classmethod
-    def around(cls, hull: HullSurface, skeleton_points: np.ndarray) -> "HullCues":
-        """The cues of a hull's surface for a skeleton's voxels (their distances to the surface)."""
-        return cls(hull.index, hull.index.nearest_distance(skeleton_points), hull.sub, hull.centre, hull.floor)
+        """``lists``: the hull's surface voxels and its even voxels, in C order, when known (the thinning
+        lists them: :func:`hullpose.skeleton.thinning.thin_listed`); else they are found in the grid."""
+        surface, sub = surface_and_subsample(hull_occupancy) if lists is None else lists
+        index = VoxelIndex(surface)
+        return cls(index, index.nearest_distance(skeleton_points), sub, sub.mean(axis=0), float((sub @ up).min()))
 
 
 def points_in_box(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from hullpose.body.curves import point_at, principal_axis, resample, sharpest_bend
+from hullpose.body.curves import arc_lengths, point_at, principal_axis, resample, sharpest_bend
 from hullpose.body.evidence import Joint, RegistrationParams
 from hullpose.body.proportions import FOOT_LENGTH, FOREARM, HAND, SHANK, THIGH, UPPER_ARM
 
@@ -145,5 +145,5 @@ def near_root(limb: Limb, reach: float | None) -> np.ndarray:
     pts = limb.curve
     if reach is None or len(pts) < 2:
         return pts.mean(axis=0)
-    arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    arc = arc_lengths(pts)
     return pts[arc <= max(reach, arc[1])].mean(axis=0)
