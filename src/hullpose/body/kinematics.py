@@ -234,12 +234,12 @@ def bone_lengths_of(keypoints: np.ndarray) -> np.ndarray:
     kp = np.asarray(keypoints, float)
     out = np.zeros(kp.shape[:-2] + (len(JOINT_NAMES),))
     for j in BONE_JOINTS:
-        start = _bone_start(j)
+        start = bone_start(j)
         out[..., j] = np.linalg.norm(kp[..., KEYPOINT_OF_JOINT[j], :] - kp[..., start, :], axis=-1)
     return out
 
 
-def _bone_start(j: int) -> int:
+def bone_start(j: int) -> int:
     """The keypoint a joint's bone starts from: its nearest ancestor that is a keypoint."""
     p = PARENT[j]
     while KEYPOINT_OF_JOINT[p] < 0:

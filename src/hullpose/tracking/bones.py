@@ -1,0 +1,86 @@
+"""One set of bone lengths per sequence, and poses held to it.
+
+The person's bones are measured once, robustly, from the frames where both ends of a bone were found: the
+median over frames, pooled over the left and right bone (one body, the same bones on both sides). Poses are
+then projected onto those lengths by iterated distance constraints (position-based projection), each
+keypoint moving in inverse proportion to how much its evidence is trusted, so a well-found hand keeps its
+place and the elbow before it gives way; inverse kinematics then turns the pose into joint rotations.
+
+Axis legend: F frames, K = 18 keypoints, J = 20 joints.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hullpose.body.kinematics import BONE_JOINTS, JOINT_INDEX, JOINT_NAMES, KEYPOINT_OF_JOINT, MIRROR_JOINT, bone_start
+from hullpose.io.keypoints import INDEX
+
+
+def _bone_samples(points: np.ndarray, j: int) -> np.ndarray:
+    """The lengths of joint ``j``'s bone in every frame where both of its ends are finite."""
+    a, b = bone_start(j), KEYPOINT_OF_JOINT[j]
+    d = np.linalg.norm(points[:, b] - points[:, a], axis=1)
+    return d[np.isfinite(d)]
+
+
+def sequence_lengths(points: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """(J,) each bone's length over a sequence: the median, pooled over its left and right sides.
+
+    ``points`` (F, K, 3) has NaN where a keypoint is missing; ``weights`` (F, K), when given, leaves out the
+    ends whose weight is below one half (rejected evidence). Raises ValueError for a bone never seen."""
+    pts = np.array(points, float)
+    if weights is not None:
+        pts[np.asarray(weights) < 0.5] = np.nan
+    lengths = np.zeros(len(JOINT_NAMES))
+    for j in BONE_JOINTS:
+        samples = np.concatenate([_bone_samples(pts, jj) for jj in sorted({j, MIRROR_JOINT[j]})])
+        if samples.size == 0:
+            raise ValueError(f"the {JOINT_NAMES[j]} bone is not seen in any frame")
+        lengths[j] = float(np.median(samples))
+    return lengths
+
+
+def stature_of(lengths: np.ndarray) -> float:
+    """The standing height a skeleton's bones add up to, roughly: ankle to head centre plus the foot's drop."""
+    chain = ("left_knee", "left_ankle", "chest", "neck", "head")
+    return float(sum(lengths[JOINT_INDEX[n]] for n in chain) + 0.5 * lengths[JOINT_INDEX["left_foot"]])
+
+
+def length_outliers(points: np.ndarray, lengths: np.ndarray, tolerance: float) -> np.ndarray:
+    """(F, K) True for a keypoint whose bone from its parent is off the sequence's length by more than
+    ``tolerance`` (keypoint units): the far end of a wrongly placed bone (a hand on the knee)."""
+    out = np.zeros(points.shape[:2], bool)
+    for j in BONE_JOINTS:
+        a, b = bone_start(j), KEYPOINT_OF_JOINT[j]
+        d = np.linalg.norm(points[:, b] - points[:, a], axis=1)
+        out[:, b] |= np.abs(d - lengths[j]) > tolerance
+    return out
+
+
+def _constraints(lengths: np.ndarray) -> list[tuple[int, int, float]]:
+    """(keypoint a, keypoint b, distance) pairs that hold a pose to the skeleton: every bone, and across the
+    hips and the shoulders (which with the two half-widths put the pelvis and chest at their midpoints)."""
+    out = [(bone_start(j), KEYPOINT_OF_JOINT[j], float(lengths[j])) for j in BONE_JOINTS]
+    out.append((INDEX["left_hip"], INDEX["right_hip"], 2 * float(lengths[JOINT_INDEX["left_hip"]])))
+    out.append((INDEX["left_shoulder"], INDEX["right_shoulder"], 2 * float(lengths[JOINT_INDEX["left_shoulder"]])))
+    return out
+
+
+def hold_to_lengths(points: np.ndarray, weights: np.ndarray, lengths: np.ndarray, iterations: int = 40) -> np.ndarray:
+    """(F, K, 3) poses moved onto the skeleton's bone lengths, least where the evidence is trusted most.
+
+    Gauss-Seidel sweeps over the distance constraints: each moves a bone's two ends along the bone, split in
+    inverse proportion to their ``weights`` (F, K; floored so every keypoint can move). Vectorised over frames.
+    """
+    x = np.array(points, float)
+    inv = 1.0 / np.maximum(np.asarray(weights, float), 1e-3)
+    for _ in range(iterations):
+        for a, b, length in _constraints(lengths):
+            d = x[:, b] - x[:, a]
+            n = np.linalg.norm(d, axis=1, keepdims=True)
+            step = (n - length) / np.maximum(n, 1e-12) * d
+            share = (inv[:, a] / (inv[:, a] + inv[:, b]))[:, None]
+            x[:, a] += share * step
+            x[:, b] -= (1 - share) * step
+    return x

@@ -1,0 +1,239 @@
+"""Tracking: the per-frame keypoints of a sequence made into one skeleton moving smoothly through it.
+
+Steps, each in its own module: side labels made continuous (:mod:`.labels`); the person's bone lengths
+measured once (:mod:`.bones`); every keypoint's trajectory smoothed forward and backward with outliers
+down-weighted (:mod:`.smoothing`), keypoints whose bone from their parent has the wrong length counting as
+weak evidence; the poses held to the bone lengths and turned into joint rotations
+(:mod:`hullpose.body.kinematics`). A stretch where the evidence disagrees with the track for longer than
+``lost_after_s`` splits the sequence: the track is lost, and starts again from the per-frame keypoints
+after it (``reinitialised``). Frames without evidence between tracked ones are filled by the fit.
+
+Axis legend: F frames, K = 18 keypoints.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from dataclasses import dataclass, field
+from functools import reduce
+
+import numpy as np
+from scipy.ndimage import binary_closing
+
+from hullpose.body.kinematics import Skeleton, forward_kinematics, inverse_kinematics, joint_keypoints
+from hullpose.errors import HullposeError
+from hullpose.io.skeleton_file import Motion
+from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
+from hullpose.tracking.labels import LABELLING_NAMES, apply_labels, consistent_labels
+from hullpose.tracking.smoothing import penalty_for_cutoff, robust_smooth
+
+#: Frame rate assumed for the smoothing when a capture does not say its own.
+DEFAULT_FPS = 30.0
+
+
+class TrackingError(HullposeError):
+    """The sequence cannot be tracked (too little evidence); its per-frame keypoints stand."""
+
+
+@dataclass(frozen=True)
+class TrackingParams:
+    """Settings of :func:`track`. Distances are fractions of the person's stature, so they hold in any unit."""
+
+    #: Cut-off of the trajectory smoothing, Hz: motion slower than this passes (human motion: up to ~6 Hz).
+    cutoff_hz: float = 6.0
+    #: Residual from the track at which a keypoint's evidence counts half.
+    outlier_scale: float = 0.03
+    #: A bone this far off the sequence's length makes its far keypoint weak evidence.
+    length_tolerance: float = 0.045
+    #: What relabelling a frame's left and right limbs costs, as a mean displacement.
+    swap_cost: float = 0.02
+    #: Evidence rejected for longer than this (seconds) means the track was lost: it restarts after it.
+    lost_after_s: float = 0.5
+    #: A frame is rejected when its keypoints keep less than this share of their weight on average.
+    rejected_below: float = 0.25
+    #: Confidence of a keypoint that comes from the fit rather than from its own evidence.
+    fitted_confidence: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name in ("cutoff_hz", "outlier_scale", "length_tolerance", "lost_after_s", "fitted_confidence"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"tracking parameter {name} must be positive, got {getattr(self, name)}")
+
+
+@dataclass
+class Tracked:
+    """A tracked sequence.
+
+    ``keypoints`` (F, K, 4) for the frames asked for (NaN and confidence 0 where the track has no pose);
+    ``motion`` holds the skeleton and its pose in every frame that has one (``states`` say how each was made).
+    """
+
+    frames: list[int]
+    keypoints: np.ndarray
+    motion: Motion
+    relabelled: dict[int, str] = field(default_factory=dict)
+    filled: list[int] = field(default_factory=list)
+    reinitialised: list[int] = field(default_factory=list)
+    untracked: list[int] = field(default_factory=list)
+
+    def summary(self) -> dict:
+        """What tracking did, as plain JSON values (the ``log.jsonl`` tracking record)."""
+        return {
+            "frames": len(self.frames),
+            "bone_lengths": {n: round(float(v), 6) for n, v in zip(_bone_names(), self.motion.skeleton.lengths) if v > 0},
+            "relabelled": {str(f): how for f, how in self.relabelled.items()},
+            "filled": self.filled,
+            "reinitialised": self.reinitialised,
+            "untracked": self.untracked,
+        }
+
+
+def _bone_names() -> list[str]:
+    from hullpose.body.kinematics import JOINT_NAMES
+
+    return list(JOINT_NAMES)
+
+
+@dataclass(frozen=True)
+class _Timeline:
+    """The frames on a regular grid of ``step`` frames from ``first``; ``index`` places each input frame."""
+
+    first: int
+    step: int
+    length: int
+
+    @classmethod
+    def of(cls, frames: list[int]) -> "_Timeline":
+        steps = np.diff(frames)
+        if np.any(steps <= 0):
+            raise ValueError("frames must be increasing")
+        step = int(reduce(math.gcd, (int(s) for s in steps), 0)) or 1
+        return cls(frames[0], step, (frames[-1] - frames[0]) // step + 1)
+
+    def index(self, frames: list[int]) -> np.ndarray:
+        return (np.asarray(frames) - self.first) // self.step
+
+    def frame(self, i: int) -> int:
+        return int(self.first + int(i) * self.step)
+
+
+def track(frames: list[int], keypoints: np.ndarray, fps: float | None, params: TrackingParams = TrackingParams()) -> Tracked:
+    """Track a sequence's per-frame keypoints (F, K, 4: x, y, z, confidence; confidence 0 = missing).
+
+    ``frames`` increasing; frames between them that are absent are filled where tracked frames surround them.
+    Raises :class:`TrackingError` when some bone is never seen with both ends.
+    """
+    frames = [int(f) for f in frames]
+    kp = np.asarray(keypoints, float)
+    if kp.shape != (len(frames), 18, 4):
+        raise ValueError(f"keypoints must be (F={len(frames)}, 18, 4), got {kp.shape}")
+    if not frames:
+        raise TrackingError("no frames to track")
+    grid = _Timeline.of(frames)
+    at = grid.index(frames)
+    points = np.full((grid.length, 18, 3), np.nan)
+    conf = np.zeros((grid.length, 18))
+    found = (kp[..., 3] > 0) & np.all(np.isfinite(kp[..., :3]), axis=-1)
+    points[at] = np.where(found[..., None], kp[..., :3], np.nan)
+    conf[at] = np.where(found, kp[..., 3], 0.0)
+
+    relabelled = _relabel(points, conf, grid, params)
+    try:
+        lengths = sequence_lengths(points)
+    except ValueError as exc:
+        raise TrackingError(f"cannot track: {exc}") from None
+    stature = stature_of(lengths)
+    lam = penalty_for_cutoff(params.cutoff_hz, (fps or DEFAULT_FPS) / grid.step)
+    evidence = conf * np.where(length_outliers(points, lengths, params.length_tolerance * stature), 0.1, 1.0)
+    segments, trust = _segments(points, evidence, lam, stature, fps or DEFAULT_FPS, grid.step, params)
+    with contextlib.suppress(ValueError):  # measured again on the evidence the first pass trusted, if it saw every bone
+        lengths = sequence_lengths(points, trust)
+    smoothed, weights, states = _fit_segments(points, evidence, segments, lam, stature * params.outlier_scale)
+    posed = np.isfinite(smoothed).all(axis=(1, 2))
+    skeleton = Skeleton(lengths)
+    root, rot = inverse_kinematics(hold_to_lengths(smoothed[posed], np.maximum(weights[posed], 0.05), lengths))
+    out = np.full((grid.length, 18, 4), np.nan)
+    out[..., 3] = 0.0
+    out[posed, :, :3] = joint_keypoints(forward_kinematics(skeleton, root, rot)[0])
+    trusted = weights >= 0.5 * np.maximum(conf, 1e-12)
+    out[posed, :, 3] = np.where(trusted & (conf > 0), conf, params.fitted_confidence)[posed]
+    posed_frames = np.flatnonzero(posed)
+    motion = Motion(skeleton, np.array([grid.frame(i) for i in posed_frames]), root, rot, tuple(states[i] for i in posed_frames))
+    asked = set(at.tolist())
+    return Tracked(
+        frames=frames,
+        keypoints=out[at],
+        motion=motion,
+        relabelled=relabelled,
+        filled=[grid.frame(i) for i in posed_frames if states[i] == "filled" and i in asked],
+        reinitialised=[grid.frame(i) for i in posed_frames if states[i] == "reinitialised"],
+        untracked=[grid.frame(i) for i in at if not posed[i]],
+    )
+
+
+def _relabel(points: np.ndarray, conf: np.ndarray, grid: _Timeline, params: TrackingParams) -> dict[int, str]:
+    """Swap sides in place where continuity asks for it; returns the frames changed and how."""
+    seen = np.flatnonzero((conf > 0).any(axis=1))
+    if len(seen) < 2:
+        return {}
+    rough = np.nanmedian(np.linalg.norm(points[seen, 0] - np.nanmean(points[seen, 12:18:4], axis=1), axis=1))
+    cost = params.swap_cost * (rough if np.isfinite(rough) and rough > 0 else 1.0)
+    labels = consistent_labels(points[seen], cost)
+    points[seen] = apply_labels(points[seen], labels)
+    conf[seen] = apply_labels(conf[seen][..., None], labels)[..., 0]
+    return {grid.frame(int(seen[i])): LABELLING_NAMES[lab] for i, lab in enumerate(labels) if lab != 0}
+
+
+def _smooth_all(points: np.ndarray, evidence: np.ndarray, lam: float, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every keypoint's trajectory robustly smoothed: (F, K, 3) positions and (F, K) final weights."""
+    sm = np.empty(points.shape)
+    w = np.empty(evidence.shape)
+    for k in range(points.shape[1]):
+        sm[:, k], w[:, k] = robust_smooth(points[:, k], evidence[:, k], lam, scale)
+    return sm, w
+
+
+def _segments(points, evidence, lam, stature, fps, step, params: TrackingParams) -> tuple[list[tuple[int, int]], np.ndarray]:
+    """Stretches of the timeline tracked on their own: split where the evidence was rejected for longer
+    than ``lost_after_s`` (the track is lost there and starts again from the evidence); and (F, K) how far
+    a first pass over the whole timeline trusted each keypoint's evidence (1 = fully)."""
+    _, w = _smooth_all(points, evidence, lam, stature * params.outlier_scale)
+    has = evidence.sum(axis=1) > 0
+    kept = np.where(has, w.sum(axis=1) / np.maximum(evidence.sum(axis=1), 1e-12), 1.0)
+    rejected = has & (kept < params.rejected_below)
+    gap = max(1, int(round(0.1 * fps / step)))  # a few frames that happen to agree do not end a lost stretch
+    rejected = binary_closing(np.pad(rejected, gap + 1), np.ones(2 * gap + 1, bool))[gap + 1 : -gap - 1]
+    longest = max(2, int(round(params.lost_after_s * fps / step)))
+    starts, s = [0], 0
+    while s < len(rejected):
+        if rejected[s]:
+            e = s
+            while e < len(rejected) and rejected[e]:
+                e += 1
+            if e - s > longest:
+                starts.append(s)
+            s = e
+        else:
+            s += 1
+    segments = [(a, b) for a, b in zip(starts, starts[1:] + [len(rejected)]) if b > a]
+    return segments, np.where(evidence > 0, w / np.maximum(evidence, 1e-12), 0.0)
+
+
+def _fit_segments(points, evidence, segments, lam, scale) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Smoothed positions (NaN outside any tracked stretch), final weights and each frame's state."""
+    sm = np.full(points.shape, np.nan)
+    w = np.zeros(evidence.shape)
+    states = ["untracked"] * len(points)
+    for n, (a, b) in enumerate(segments):
+        has = np.flatnonzero(evidence[a:b].sum(axis=1) > 0) + a
+        if len(has) < 2:
+            continue
+        lo, hi = has[0], has[-1] + 1  # no extrapolation past the last evidence
+        s, ww = _smooth_all(points[lo:hi], evidence[lo:hi], lam, scale)
+        sm[lo:hi], w[lo:hi] = s, ww
+        for i in range(lo, hi):
+            states[i] = "tracked" if evidence[i].sum() > 0 else "filled"
+        if n > 0:
+            states[lo] = "reinitialised"
+    return sm, w, states
