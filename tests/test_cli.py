@@ -216,7 +216,7 @@ def _frame_records(out) -> list[dict]:
     """``log.jsonl``'s frame records (its first line is the run header)."""
     records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert "run" in records[0] and "frame" not in records[0]
-    return records[1:]
+    return [r for r in records[1:] if "tracking" not in r]
 
 
 def test_run_writes_log_and_keypoints(capture, tmp_path, capsys):
@@ -234,12 +234,13 @@ def test_run_writes_log_and_keypoints(capture, tmp_path, capsys):
     assert "frames: 3" in captured.out
 
 
-@pytest.mark.parametrize("flags", [[], ["--no-track"]])
-def test_run_says_once_that_keypoints_are_per_frame(capture, tmp_path, capsys, flags):
+@pytest.mark.parametrize("track", [True, False])
+def test_run_tracks_unless_asked_not_to(capture, tmp_path, capsys, track):
     out = tmp_path / "res"
-    assert main(["run", str(capture), "-o", str(out), *GRID, *flags]) == EXIT_OK
+    assert main(["run", str(capture), "-o", str(out), *GRID, *([] if track else ["--no-track"])]) == EXIT_OK
     captured = capsys.readouterr()
-    assert captured.out.count(PER_FRAME_NOTE) == 1, captured.out
+    assert captured.out.count(PER_FRAME_NOTE) == (0 if track else 1), captured.out
+    assert captured.out.count("tracked: one skeleton over 3 frames") == (1 if track else 0), captured.out
     assert PER_FRAME_NOTE not in captured.err and error_lines(captured.err) == []
     text = captured.out.replace(str(tmp_path), "<tmp>").lower()
     for word in ("not implemented", "warning", "error", "missing"):
@@ -247,8 +248,22 @@ def test_run_says_once_that_keypoints_are_per_frame(capture, tmp_path, capsys, f
     log = _frame_records(out)
     assert len(log) == 3 and all(r["status"] in ("ok", "partial") and r["stage"] == "done" for r in log)
     assert all("missing_stage" not in r for r in log)
+    last = json.loads((out / "log.jsonl").read_text().splitlines()[-1])
+    assert ("tracking" in last) == track
+    assert (out / "skeleton.json").is_file() == track
     doc = json.loads((out / "keypoints3d.json").read_text())
     assert [f["frame"] for f in doc["frames"]] == [0, 1, 2] and all(f["keypoints3d"] for f in doc["frames"])
+    per_frame = np.array([r["keypoints"] for r in log], dtype=float)
+    written = np.array([f["keypoints3d"] for f in doc["frames"]], dtype=float)
+    assert np.allclose(written, per_frame, atol=1e-6) != track  # tracking moves the keypoints onto one skeleton
+
+
+def test_no_track_removes_a_stale_skeleton(capture, tmp_path):
+    out = tmp_path / "res"
+    assert main(["run", str(capture), "-o", str(out), *GRID]) == EXIT_OK
+    assert (out / "skeleton.json").is_file()
+    assert main(["run", str(capture), "-o", str(out), "--no-track", *GRID]) == EXIT_OK
+    assert not (out / "skeleton.json").exists()
 
 
 @pytest.mark.parametrize("spec, frames", [("1:3", [1, 2]), ("0:3:2", [0, 2]), ("2", [2]), (":2", [0, 1])])
@@ -269,7 +284,7 @@ def test_demo(tmp_path, capsys):
     rc = main(["demo", str(tmp_path / "demo"), *GRID])
     out = capsys.readouterr().out
     assert rc in (EXIT_OK, EXIT_FRAMES_FAILED)
-    assert "frames: 20" in out and out.count(PER_FRAME_NOTE) == 1
+    assert "frames: 20" in out and PER_FRAME_NOTE not in out and "tracked: one skeleton over 20 frames" in out
     text = out.replace(str(tmp_path), "<tmp>")
     assert "not implemented" not in text and "missing" not in text and "stage '" not in text
     assert re.search(r"^MPJPE \d+\.\d mm, PCK@50mm ", out, re.M), out  # evaluated, not "not available"
@@ -403,7 +418,15 @@ def test_quiet_reports_failed_frames_on_stderr(capture, tmp_path, capsys):
     assert main(["run", str(cap), "-o", str(out), "--workers", "1", "-q", "--silhouettes", "mask", *GRID]) == EXIT_FRAMES_FAILED
     captured = capsys.readouterr()
     assert error_lines(captured.err) == ["hullpose: error: 1 of 3 frames failed (see log.jsonl for the reason of each)"]
-    assert [line for line in captured.out.splitlines() if line.strip()] == [f"wrote {out / 'keypoints3d.json'} and {out / 'log.jsonl'}"]
+    written = ", ".join(str(out / n) for n in ("keypoints3d.json", "skeleton.json", "log.jsonl"))
+    assert [line for line in captured.out.splitlines() if line.strip()] == [f"wrote {written}"]
+    # the failed frame between two tracked ones is filled by tracking, and flagged as such
+    doc = json.loads((out / "keypoints3d.json").read_text())
+    filled = np.array(doc["frames"][1]["keypoints3d"], dtype=float)
+    assert np.all(np.isfinite(filled)) and np.all(filled[:, 3] < 0.5)
+    states = [f["state"] for f in json.loads((out / "skeleton.json").read_text())["frames"]]
+    assert states == ["tracked", "filled", "tracked"]
+    assert json.loads((out / "log.jsonl").read_text().splitlines()[-1])["tracking"]["filled"] == [1]
 
 
 class _FakeTask:

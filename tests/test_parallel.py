@@ -27,9 +27,9 @@ BROKEN_FRAME = 2
 
 def _log(out: Path) -> list[dict]:
     """``log.jsonl``'s records without their timings (the one thing allowed to differ)."""
-    records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()][1:]  # [0]: the run header
+    records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()][1:]  # [0]: the run header; the last, tracking's record
     for r in records:
-        del r["timings_ms"]
+        r.pop("timings_ms", None)
     return records
 
 
@@ -44,7 +44,7 @@ def runs(tmp_path_factory):
     for workers in (1, 2):
         seen: list[int] = []
         folder = root.parent / f"out{workers}"
-        results = run_capture(cap, folder, frames=FRAMES, workers=workers, on_frame=lambda r: seen.append(r.frame))
+        results = run_capture(cap, folder, frames=FRAMES, workers=workers, on_frame=lambda r: seen.append(r.frame)).results
         out[workers] = (results, seen, folder)
     return out
 
@@ -66,7 +66,7 @@ def test_same_keypoints_bit_for_bit(runs):
 def test_same_log_records_in_frame_order(runs):
     seq_log, par_log = _log(runs[1][2]), _log(runs[2][2])
     assert par_log == seq_log
-    assert [r["frame"] for r in par_log] == FRAMES
+    assert [r["frame"] for r in par_log[:-1]] == FRAMES and "tracking" in par_log[-1]
     assert runs[2][1] == runs[1][1] == FRAMES  # on_frame is called in frame order too
 
 

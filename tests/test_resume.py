@@ -59,6 +59,14 @@ def reference(capture) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def per_frame(capture) -> Path:
+    """The output folder of an uninterrupted ``--no-track`` run: keypoints as each frame made them."""
+    out = capture.parent / "per_frame"
+    assert _run(capture, out, "--no-track") in (EXIT_OK, EXIT_FRAMES_FAILED)
+    return out
+
+
 def _truncated_copy(reference: Path, dst: Path, keep: int) -> bytes:
     """``dst/log.jsonl``: the reference log's header and first ``keep`` records plus half of the next line
     (a run killed mid-write); returns the complete lines' bytes."""
@@ -77,10 +85,12 @@ def test_reference_is_meaningful(reference):
     assert {"frame", "stage", "status", "reason", "notes", "timings_ms", "keypoints"} <= set(records[0])
 
 
-def test_log_keypoints_round_trip_exactly(reference):
-    """Each record's keypoints rebuild the array bit for bit; written rounded, they are keypoints3d.json's."""
-    doc = json.loads((reference / "keypoints3d.json").read_text())
-    for rec, entry in zip(_records(reference), doc["frames"]):
+def test_log_keypoints_round_trip_exactly(per_frame, reference):
+    """Each record's keypoints rebuild the array bit for bit; written rounded, they are a per-frame run's
+    keypoints3d.json (and the tracked run logs the same per-frame keypoints)."""
+    doc = json.loads((per_frame / "keypoints3d.json").read_text())
+    assert _records(per_frame) == [{**r, "timings_ms": q["timings_ms"]} for r, q in zip(_records(reference), _records(per_frame))]
+    for rec, entry in zip(_records(per_frame), doc["frames"]):
         kp = keypoints_from_log(rec["keypoints"])
         if kp is None:
             assert all(p == [None, None, None, 0.0] for p in entry["keypoints3d"])
@@ -132,6 +142,8 @@ def test_killed_run_resumes_to_identical_keypoints(capture, reference, tmp_path)
 
     assert _run(capture, out, "--resume") == EXIT_FRAMES_FAILED  # the broken frame's failure is kept
     assert (out / "keypoints3d.json").read_bytes() == (reference / "keypoints3d.json").read_bytes()
+    assert (out / "skeleton.json").read_bytes() == (reference / "skeleton.json").read_bytes()  # tracking included
+    assert (out / "log.jsonl").read_text().splitlines()[-1] == (reference / "log.jsonl").read_text().splitlines()[-1]
     records = _records(out)
     assert [r["frame"] for r in records] == list(range(FRAMES))  # each frame once, in frame order
     assert records[: len(kept)] == kept  # the killed run's records, not made again
@@ -152,12 +164,13 @@ def test_resume_keeps_only_the_selected_frames(capture, reference, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(reference, out)
     (out / "keypoints3d.json").unlink()
-    before = (out / "log.jsonl").read_bytes()
-    assert _run(capture, out, "--resume", "--frames", "2:5") == EXIT_OK
-    assert (out / "log.jsonl").read_bytes() == before  # nothing was missing, nothing made again
+    before = _records(out)
+    assert _run(capture, out, "--resume", "--frames", "2:5", "--no-track") == EXIT_OK
+    assert _records(out) == before  # nothing was missing, nothing made again
     doc = json.loads((out / "keypoints3d.json").read_text())
-    ref = json.loads((reference / "keypoints3d.json").read_text())
-    assert doc["frames"] == ref["frames"][2:5]
+    assert [f["frame"] for f in doc["frames"]] == [2, 3, 4]
+    for rec, entry in zip(before[2:5], doc["frames"]):
+        assert entry["keypoints3d"][0] == [round(v, 6) for v in rec["keypoints"][0][:3]] + [round(rec["keypoints"][0][3], 4)]
 
 
 def test_resume_with_other_options_is_refused(capture, reference, tmp_path):
@@ -196,7 +209,8 @@ def test_without_resume_the_log_starts_over(capture, reference, tmp_path):
     _truncated_copy(reference, out, keep=2)
     assert _run(capture, out, "--frames", "0:3") == EXIT_FRAMES_FAILED
     lines = (out / "log.jsonl").read_text().splitlines()
-    assert "run" in json.loads(lines[0]) and [json.loads(line)["frame"] for line in lines[1:]] == [0, 1, 2]
+    assert "run" in json.loads(lines[0]) and [json.loads(line)["frame"] for line in lines[1:-1]] == [0, 1, 2]
+    assert "tracking" in json.loads(lines[-1])
 
 
 def test_resume_without_a_log_runs_everything(capture, reference, tmp_path):
@@ -216,6 +230,6 @@ def test_resume_with_worker_processes(capture, reference, tmp_path):
     cap = open_capture(capture)
     cap.fps = known_fps(cap)[0]
     seen: list[int] = []
-    results = run_capture(cap, out, workers=2, resume=True, on_frame=lambda r: seen.append(r.frame))
+    results = run_capture(cap, out, workers=2, resume=True, on_frame=lambda r: seen.append(r.frame)).results
     assert seen == [r.frame for r in results] == list(range(FRAMES))
     assert (out / "keypoints3d.json").read_bytes() == (reference / "keypoints3d.json").read_bytes()

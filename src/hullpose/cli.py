@@ -42,6 +42,7 @@ from hullpose.pipeline import (
     FRAME_STAGES,
     MIN_PARALLEL_FRAMES,
     SILHOUETTE_SOURCES,
+    CaptureRun,
     FrameResult,
     PipelineOptions,
     Reconstructor,
@@ -50,6 +51,7 @@ from hullpose.pipeline import (
     run_capture,
 )
 from hullpose.synthetic import MOTIONS, write_capture
+from hullpose.tracking import TrackingParams
 from hullpose.skeleton.thinning import METHODS as THINNING_METHODS
 from hullpose.hull.volume import DEFAULT_GRID_HEIGHT
 
@@ -245,15 +247,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = add(
         "run", "reconstruct the 18 keypoints of every frame of a capture",
-        "Reconstruct a capture frame by frame; writes OUT/keypoints3d.json (18 keypoints per frame) and "
+        "Reconstruct a capture frame by frame, then track the sequence as one skeleton; writes OUT/keypoints3d.json "
+        "(18 keypoints per frame, tracked), OUT/skeleton.json (bone lengths, joint rotations per frame) and "
         "OUT/log.jsonl (a run header, then one record per frame as it finishes: status, stage reached, reason, "
-        "per-stage times, keypoints; a killed run keeps them, and --resume carries on from them).",
+        "per-stage times, per-frame keypoints; a killed run keeps them, and --resume carries on from them; "
+        "last, what tracking did).",
     )  # fmt: skip
     _add_capture_options(r)
     r.add_argument("-o", "--out", type=Path, required=True, metavar="OUT", help="output folder (created)")
     r.add_argument("--frames", metavar="START:STOP[:STEP]", default=None, help="frame indices to reconstruct, Python slice semantics, or one index N (default: all)")
     r.add_argument("--fps", type=_positive_float, default=None, help="frame rate, frames per second, written to the result header (default: from the videos or gt/meta.json)")
-    r.add_argument("--no-track", action="store_true", help="accepted, changes nothing: there is no temporal tracking yet, keypoints are always per frame")
+    r.add_argument("--no-track", action="store_true", help="keypoints of each frame on its own, as the per-frame method makes them: no tracking, no skeleton.json")
+    r.add_argument(
+        "--smoothing-hz", type=_positive_float, default=TrackingParams.cutoff_hz, metavar="HZ",
+        help="tracking: cut-off of the trajectory smoothing, Hz; lower is smoother, higher follows faster motion (default: %(default)s)",
+    )  # fmt: skip
     r.add_argument(
         "--workers", type=_positive_int, default=None, metavar="N",
         help="frames are processed in N parallel processes; 1 = one after another in this process "
@@ -384,15 +392,35 @@ def _reconstruct(
     console: Console,
     workers: int | None = None,
     resume: bool = False,
-) -> list[FrameResult]:
-    console.print(PER_FRAME_NOTE, highlight=False)
+    tracking: TrackingParams | None = TrackingParams(),
+) -> CaptureRun:
+    """Run the capture with a progress bar; ``tracking`` None: per frame only (said once)."""
+    if tracking is None:
+        console.print(PER_FRAME_NOTE, highlight=False)
     with _progress(console) as progress:
         task = progress.add_task("frames", total=len(frames), last="")
 
         def on_frame(res: FrameResult) -> None:
             progress.update(task, advance=1, last=f"frame {res.frame}: {res.status}")
 
-        return run_capture(cap, out, frames=frames, options=options, on_frame=on_frame, workers=workers, resume=resume)
+        return run_capture(
+            cap, out, frames=frames, options=options, on_frame=on_frame, workers=workers, resume=resume,
+            track=tracking is not None, tracking=tracking or TrackingParams(),
+        )  # fmt: skip
+
+
+def summarize_tracking(run: CaptureRun, console: Console) -> None:
+    """One line on what tracking did (or why it did not)."""
+    t = run.tracked
+    if t is None:
+        if run.tracking_note:
+            console.print(run.tracking_note, highlight=False)
+        return
+    console.print(
+        f"tracked: one skeleton over {len(t.motion.frames)} frames, bones fixed; {len(t.relabelled)} frame(s) relabelled, "
+        f"{len(t.filled)} filled, {len(t.reinitialised)} reinitialised, {len(t.untracked)} without a pose",
+        highlight=False,
+    )
 
 
 def summarize(results: Sequence[FrameResult], console: Console) -> None:
@@ -436,9 +464,11 @@ def cmd_demo(args, console: Console, err: Console) -> int:
     except ValueError as exc:
         raise HullposeError(str(exc)) from None
     console.print(f"reconstructing {len(cap.frames)} frames (grid height {options.grid_height}) -> {res_dir}", highlight=False)
-    results = _reconstruct(cap, res_dir, cap.frames, options, console)
+    run = _reconstruct(cap, res_dir, cap.frames, options, console)
+    results = run.results
     console.print()
     summarize(results, console)
+    summarize_tracking(run, console)
     gt = cap_dir / "gt" / "keypoints3d.json"
     if not gt.is_file():
         console.print("MPJPE: no ground truth")
@@ -452,7 +482,7 @@ def cmd_demo(args, console: Console, err: Console) -> int:
         )
     if args.quiet:
         _report_failed(results, err)
-    final.print(f"results: {res_dir / 'keypoints3d.json'}, {res_dir / 'log.jsonl'}", highlight=False, soft_wrap=True)
+    final.print(f"results: {', '.join(str(res_dir / n) for n in _written(run))}", highlight=False, soft_wrap=True)
     return exit_code(results)
 
 
@@ -462,12 +492,26 @@ def cmd_run(args, console: Console, err: Console) -> int:
     frames = parse_frames(args.frames, cap.frames)
     cap.fps = args.fps or known_fps(cap)[0]
     talk = _chatter(console, args.quiet)
-    results = _reconstruct(cap, args.out, frames, options, talk, args.workers, args.resume)  # --no-track changes nothing: there is no tracking
-    summarize(results, talk)
+    tracking = None if args.no_track else _tracking_params(args)
+    run = _reconstruct(cap, args.out, frames, options, talk, args.workers, args.resume, tracking)
+    summarize(run.results, talk)
+    summarize_tracking(run, talk)
     if args.quiet:
-        _report_failed(results, err)
-    console.print(f"wrote {args.out / 'keypoints3d.json'} and {args.out / 'log.jsonl'}", highlight=False, soft_wrap=True)
-    return exit_code(results)
+        _report_failed(run.results, err)
+    console.print(f"wrote {', '.join(str(args.out / n) for n in _written(run))}", highlight=False, soft_wrap=True)
+    return exit_code(run.results)
+
+
+def _tracking_params(args) -> TrackingParams:
+    try:
+        return TrackingParams(cutoff_hz=args.smoothing_hz)
+    except ValueError as exc:
+        raise HullposeError(str(exc)) from None
+
+
+def _written(run: CaptureRun) -> list[str]:
+    """The files a run wrote into its output folder."""
+    return ["keypoints3d.json", *(["skeleton.json"] if run.tracked is not None else []), "log.jsonl"]
 
 
 def cmd_info(args, console: Console) -> int:

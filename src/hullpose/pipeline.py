@@ -3,7 +3,8 @@
 silhouettes → bounding box and visual hull → 3D thinning → skeleton graph → 18-keypoint registration,
 and the exports. :class:`Reconstructor` runs the stages for one frame and times each; :func:`run_capture`
 streams a capture through it (or through one per worker process), logging every frame to ``log.jsonl``
-(its keypoints too, so a killed run can be resumed from it). Keypoints are per frame: there is no temporal tracking over frames (yet).
+(its keypoints too, so a killed run can be resumed from it), then tracks the gathered per-frame keypoints
+(:mod:`hullpose.tracking`) into one skeleton.
 """
 
 from __future__ import annotations
@@ -26,7 +27,11 @@ from hullpose.skeleton.thinning import thin_listed
 from hullpose.io.capture import Capture, open_capture
 from hullpose.hull.carving import visual_hull
 from hullpose.errors import CaptureError, HullposeError
-from hullpose.io.runlog import check_same_run, header_line, keypoints_from_log, keypoints_to_log, read_log
+from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
+from hullpose.io.runlog import TRACKING_KEY, check_same_run, header_line, keypoints_from_log, keypoints_to_log, read_log
+from hullpose.io.skeleton_file import write_skeleton
+from hullpose.tracking import Tracked, TrackingError, TrackingParams
+from hullpose.tracking import track as track_sequence
 from hullpose.hull.silhouettes import (
     AdaptiveBackground,
     RaggedParams,
@@ -72,6 +77,16 @@ class PipelineOptions:
             raise ValueError(f"silhouettes must be one of {SILHOUETTE_SOURCES}, got {self.silhouettes!r}")
         if self.grid_height < 16:
             raise ValueError(f"grid_height must be at least 16, got {self.grid_height}")
+
+
+@dataclass
+class CaptureRun:
+    """What :func:`run_capture` made: every frame's own result and the tracked sequence (None if untracked)."""
+
+    results: list["FrameResult"]
+    tracked: Tracked | None = None
+    #: Why the sequence was not tracked although tracking was asked for ("" otherwise).
+    tracking_note: str = ""
 
 
 @dataclass
@@ -400,10 +415,17 @@ def run_capture(
     on_frame: Callable[[FrameResult], None] | None = None,
     workers: int | None = 1,
     resume: bool = False,
-) -> list[FrameResult]:
-    """Reconstruct frames of a capture into ``out_dir``: ``keypoints3d.json`` and the per-frame ``log.jsonl``.
+    track: bool = True,
+    tracking: TrackingParams = TrackingParams(),
+) -> CaptureRun:
+    """Reconstruct frames of a capture into ``out_dir``: ``keypoints3d.json``, ``skeleton.json`` and ``log.jsonl``.
 
-    Each frame's keypoints are written as :meth:`Reconstructor.keypoints` made them (no temporal tracking).
+    Each frame is reconstructed on its own (:meth:`Reconstructor.keypoints`, its record in ``log.jsonl``);
+    then, with ``track``, the gathered per-frame keypoints are tracked (:func:`hullpose.tracking.track`): the
+    keypoints file holds the tracked skeleton, ``skeleton.json`` its bone lengths and joint rotations, and a
+    last ``{"tracking": ...}`` line of the log says which frames were relabelled, filled or reinitialised.
+    Without ``track`` (or when the sequence cannot be tracked, which the result's ``tracking_note`` says),
+    the keypoints file holds the per-frame keypoints and no ``skeleton.json`` is written.
     ``workers``: processes the frames are spread over (frames are independent); 1 (the default) = one
     after another in this process; ``None`` = the usable cores (1 for fewer than
     :data:`MIN_PARALLEL_FRAMES` frames), which is what ``hullpose run`` does. Worker processes are
@@ -440,8 +462,24 @@ def run_capture(
                 log.flush()
             if on_frame is not None:
                 on_frame(res)
-    _write_results(out_dir / "keypoints3d.json", results, capture)
-    return results
+        tracked, note = _track(results, capture, tracking) if track and results else (None, "")
+        if tracked is not None:
+            log.write(json.dumps({TRACKING_KEY: tracked.summary()}) + "\n")
+    kp = _per_frame_keypoints(results) if tracked is None else tracked.keypoints
+    if tracked is not None:
+        write_skeleton(out_dir / "skeleton.json", tracked.motion, units=capture.cameras.units, up=capture.cameras.up, fps=capture.fps)
+    else:
+        (out_dir / "skeleton.json").unlink(missing_ok=True)  # a per-frame run's folder holds no stale skeleton
+    write_keypoints(out_dir / "keypoints3d.json", [r.frame for r in results], kp, units=capture.cameras.units, up=capture.cameras.up, fps=capture.fps)
+    return CaptureRun(results, tracked, note)
+
+
+def _track(results: list[FrameResult], capture: Capture, params: TrackingParams) -> tuple[Tracked | None, str]:
+    """The tracked sequence of the per-frame results, or None and why not."""
+    try:
+        return track_sequence([r.frame for r in results], _per_frame_keypoints(results), capture.fps, params), ""
+    except TrackingError as exc:
+        return None, f"not tracked, keypoints are per frame: {exc}"
 
 
 def _worker_count(workers: int | None, n_frames: int) -> int:
@@ -452,13 +490,11 @@ def _worker_count(workers: int | None, n_frames: int) -> int:
     return min(workers, n_frames) or 1  # no idle processes for a short selection
 
 
-def _write_results(path: Path, results: list[FrameResult], capture: Capture) -> None:
-    """``keypoints3d.json`` of the results, in their order (confidence 0 and NaN for a failed frame)."""
-    from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
-
+def _per_frame_keypoints(results: list[FrameResult]) -> np.ndarray:
+    """(F, 18, 4) the results' keypoints in their order (confidence 0 and NaN for a failed frame)."""
     kp = np.full((len(results), len(KEYPOINT_NAMES), 4), np.nan)
     kp[..., 3] = 0
     for i, r in enumerate(results):
         if r.keypoints is not None:
             kp[i] = r.keypoints
-    write_keypoints(path, [r.frame for r in results], kp, units=capture.cameras.units, up=capture.cameras.up, fps=capture.fps)
+    return kp

@@ -4,7 +4,8 @@ Line 1 is the header ``{"run": {"capture": ..., "up": ..., "units": ..., "option
 frames below it were made from, so a resumed run can refuse a log made differently. Every further line is
 one frame's record (see :meth:`hullpose.pipeline.FrameResult.log_record`), written and flushed as the frame
 finishes, so a killed run keeps every finished frame; only a last line without its newline (a run killed
-mid-write) is incomplete, and reading ignores it.
+mid-write) is incomplete, and reading ignores it. A finished tracked run ends with one ``{"tracking": ...}``
+record; a resumed run drops it (and anything after it) and writes a new one when it finishes.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from hullpose.errors import ResumeError
 
 #: The header record's one key (records of frames have ``frame`` instead).
 HEADER_KEY = "run"
+#: The key of the record a tracked run appends after the frames (what tracking relabelled, filled...).
+TRACKING_KEY = "tracking"
 
 
 def keypoints_to_log(keypoints: np.ndarray | None) -> list | None:
@@ -49,7 +52,8 @@ def is_header(record: dict) -> bool:
 
 def read_log(path: Path) -> tuple[dict | None, list[dict], int]:
     """The header's run dict (None: no complete line yet), the frame records, and the byte length of the
-    complete lines (a last line without its newline is a write cut short and is left out)."""
+    complete lines of frames (a last line without its newline is a write cut short, and a tracking record
+    comes after the frames: both are left out)."""
     data = Path(path).read_bytes()
     end = data.rfind(b"\n") + 1
     lines = data[:end].decode("utf-8").splitlines()
@@ -64,6 +68,10 @@ def read_log(path: Path) -> tuple[dict | None, list[dict], int]:
     if not isinstance(parsed[0], dict) or not is_header(parsed[0]):
         raise ResumeError(f"cannot resume from {path}: it has no run header (an older hullpose wrote it); run without --resume")
     records = parsed[1:]
+    tracking = next((i for i, r in enumerate(records) if isinstance(r, dict) and TRACKING_KEY in r), None)
+    if tracking is not None:  # the frames' records end there; the log is cut back to them
+        end = sum(len(line.encode("utf-8")) + 1 for line in lines[: tracking + 1])
+        records = records[:tracking]
     if not all(isinstance(r, dict) and isinstance(r.get("frame"), int) for r in records):
         raise ResumeError(f"cannot resume from {path}: a line after the header is not a frame record")
     return parsed[0][HEADER_KEY], records, end
