@@ -64,3 +64,22 @@ def test_files_round_trip_and_evaluate(tmp_path):
     ev = evaluate_files(tmp_path / "r.json", tmp_path / "g.json")
     assert ev.frames == 2
     assert ev.mpjpe_mm == pytest.approx(10 * np.sqrt(3), rel=1e-3)
+
+
+def test_sequence_metrics_have_known_answers():
+    gt = np.zeros((5, 18, 3))
+    gt[:, :, 0] = np.arange(5)[:, None] * 0.01  # moving at constant speed: no acceleration
+    gt[:, :, 1] = np.arange(18)[None, :] * 0.1  # every bone 0.1 m or more long
+    pred = np.concatenate([gt.copy(), np.ones((5, 18, 1))], axis=-1)
+    pred[2, :, 0] += 0.004  # one frame 4 mm off: second differences -4, +8, -4 mm
+    ev = evaluate_arrays(pred, gt)
+    assert ev.accel_mm == pytest.approx((4 + 8 + 4) / 3)
+    assert ev.over_100 == 0.0 and ev.bone_spread_mm == pytest.approx(0.0, abs=1e-9)
+    pred[4, :, 2] += 0.2  # the last frame 200 mm off, each of its bones unchanged
+    pred[3, INDEX["left_hand"], 2] += 0.1  # one frame's left hand 100 mm up: its forearm longer
+    ev = evaluate_arrays(pred, gt)
+    assert ev.over_100 == pytest.approx(1 / 5)
+    elbow_to_hand = np.hypot(0.1, 0.1) * 1000  # left_elbow (5) to left_hand (6) is 0.1 m along y
+    lengths = np.array([100.0] * 4 + [elbow_to_hand])
+    assert ev.bone_spread_mm == pytest.approx(lengths.std(), rel=1e-6)
+    assert np.isnan(evaluate_arrays(pred, gt, frames=[0, 2, 4, 6, 8]).accel_mm)  # no three frames in a row

@@ -1,4 +1,5 @@
-"""Accuracy of a result against ground truth: MPJPE, PCK, presence, per-keypoint errors, side swaps.
+"""Accuracy of a result against ground truth: MPJPE, PCK, presence, per-keypoint errors, side swaps, and
+over a sequence: acceleration error, frames gone wrong, the spread of the bones' lengths.
 
 Errors are Euclidean distances per keypoint and frame, reported in millimetres (the files' ``units``
 say what one coordinate unit is: ``m``, ``cm`` or ``mm``).
@@ -12,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from hullpose.errors import HullposeError
-from hullpose.io.keypoints import KEYPOINT_NAMES, MIRROR, read_keypoints
+from hullpose.io.keypoints import BONES, INDEX, KEYPOINT_NAMES, MIRROR, read_keypoints
 
 _TO_MM = {"m": 1000.0, "cm": 10.0, "mm": 1.0}
 
@@ -29,11 +30,19 @@ class Evaluation:
     swapped: float  # share of frames whose left/right limbs match the mirrored ground truth better
     per_keypoint_mm: dict[str, float]
     per_keypoint_presence: dict[str, float]
+    #: Mean |a_pred - a_gt| over keypoints in three consecutive frames, mm per frame squared (jitter).
+    accel_mm: float = float("nan")
+    #: Share of frames whose mean keypoint error is over 100 mm (a wrong labelling, a lost head).
+    over_100: float = 0.0
+    #: The largest standard deviation over the frames of a limb bone's length, mm (0: one skeleton).
+    bone_spread_mm: float = float("nan")
 
     def table(self) -> str:
         lines = [
             f"frames {self.frames}  MPJPE {self.mpjpe_mm:.1f} mm  PCK@50 {100 * self.pck50:.1f} %  "
             f"PCK@100 {100 * self.pck100:.1f} %  presence {100 * self.presence:.1f} %  L/R swapped {100 * self.swapped:.1f} %",
+            f"acceleration error {self.accel_mm:.1f} mm/frame²  frames over 100 mm {100 * self.over_100:.1f} %  "
+            f"limb bone length spread {self.bone_spread_mm:.1f} mm",
             f"{'keypoint':<16}{'error mm':>10}{'present %':>11}",
         ]
         for n in KEYPOINT_NAMES:
@@ -41,8 +50,11 @@ class Evaluation:
         return "\n".join(lines)
 
 
-def evaluate_arrays(pred: np.ndarray, gt: np.ndarray, *, to_mm: float = 1000.0) -> Evaluation:
-    """Compare (F, 18, 4) predictions (confidence 0 = missing) with (F, 18, >=3) ground truth."""
+def evaluate_arrays(pred: np.ndarray, gt: np.ndarray, *, to_mm: float = 1000.0, frames: list[int] | None = None) -> Evaluation:
+    """Compare (F, 18, 4) predictions (confidence 0 = missing) with (F, 18, >=3) ground truth.
+
+    ``frames``: the frame numbers of the rows (default: consecutive), for the acceleration error, which
+    only uses three frames in a row."""
     pred = np.asarray(pred, float)
     gt = np.asarray(gt, float)[..., :3]
     if pred.shape[:2] != gt.shape[:2]:
@@ -72,7 +84,43 @@ def evaluate_arrays(pred: np.ndarray, gt: np.ndarray, *, to_mm: float = 1000.0) 
         swapped=float(np.mean(swapped)) if swapped else 0.0,
         per_keypoint_mm=per_kp,
         per_keypoint_presence=per_pres,
+        accel_mm=_acceleration_error(np.where(valid[..., None], pred[..., :3], np.nan), gt, frames) * to_mm,
+        over_100=_share_over(err, valid, 100.0),
+        bone_spread_mm=_bone_spread(np.where(present[..., None], pred[..., :3], np.nan)) * to_mm,
     )
+
+
+def _acceleration_error(pred: np.ndarray, gt: np.ndarray, frames: list[int] | None) -> float:
+    """Mean |second difference of pred - that of gt| over keypoints finite in three consecutive frames."""
+    f = np.arange(len(pred)) if frames is None else np.asarray(frames)
+    if len(f) < 3:
+        return float("nan")
+    row = (f[2:] - f[1:-1] == 1) & (f[1:-1] - f[:-2] == 1)
+    a = (pred[2:] - 2 * pred[1:-1] + pred[:-2]) - (gt[2:] - 2 * gt[1:-1] + gt[:-2])
+    n = np.linalg.norm(a[row], axis=-1)
+    n = n[np.isfinite(n)]
+    return float(n.mean()) if n.size else float("nan")
+
+
+def _share_over(err: np.ndarray, valid: np.ndarray, limit_mm: float) -> float:
+    """Share of frames with a valid keypoint whose mean error is over ``limit_mm``."""
+    counts = valid.sum(axis=1)
+    means = np.where(valid, err, 0).sum(axis=1) / np.maximum(counts, 1)
+    has = counts > 0
+    return float((means[has] > limit_mm).mean()) if has.any() else 0.0
+
+
+def _bone_spread(points: np.ndarray) -> float:
+    """The largest standard deviation over frames of a limb bone's length (upper arm, forearm, thigh,
+    shank, foot; coordinate units), over the frames where both its ends are found."""
+    spreads = []
+    for a, b in BONES:
+        if b.split("_", 1)[-1] in ("elbow", "hand", "knee", "ankle", "foot"):
+            d = np.linalg.norm(points[:, INDEX[b]] - points[:, INDEX[a]], axis=-1)
+            d = d[np.isfinite(d)]
+            if d.size > 1:
+                spreads.append(d.std())
+    return float(max(spreads)) if spreads else float("nan")
 
 
 def evaluate_files(result: Path, ground_truth: Path) -> Evaluation:
@@ -92,4 +140,4 @@ def evaluate_files(result: Path, ground_truth: Path) -> Evaluation:
     gi = {f: i for i, f in enumerate(gf)}
     pred = rk[[ri[f] for f in common]]
     gt = gk[[gi[f] for f in common]]
-    return evaluate_arrays(pred, gt, to_mm=_TO_MM.get(ru, 1.0))
+    return evaluate_arrays(pred, gt, to_mm=_TO_MM.get(ru, 1.0), frames=common)
