@@ -17,6 +17,10 @@ from hullpose.body.kinematics import BONE_JOINTS, JOINT_INDEX, JOINT_NAMES, KEYP
 from hullpose.io.keypoints import INDEX
 
 
+#: Keypoints of the trunk: a suspect one does not make the limbs hanging from it suspect.
+_TRUNK = frozenset(INDEX[n] for n in ("head", "neck", "chest", "pelvis"))
+
+
 def _bone_samples(points: np.ndarray, j: int) -> np.ndarray:
     """The lengths of joint ``j``'s bone in every frame where both of its ends are finite."""
     a, b = bone_start(j), KEYPOINT_OF_JOINT[j]
@@ -49,12 +53,15 @@ def stature_of(lengths: np.ndarray) -> float:
 
 def length_outliers(points: np.ndarray, lengths: np.ndarray, tolerance: float) -> np.ndarray:
     """(F, K) True for a keypoint whose bone from its parent is off the sequence's length by more than
-    ``tolerance`` (keypoint units): the far end of a wrongly placed bone (a hand on the knee)."""
+    ``tolerance`` (keypoint units), and for every keypoint further down the same limb: a wrongly placed
+    elbow makes the hand after it suspect too (on a squat's hands resting on the knees, both are wrong)."""
     out = np.zeros(points.shape[:2], bool)
-    for j in BONE_JOINTS:
+    for j in BONE_JOINTS:  # parents first, so a suspect joint passes it on down its limb
         a, b = bone_start(j), KEYPOINT_OF_JOINT[j]
         d = np.linalg.norm(points[:, b] - points[:, a], axis=1)
         out[:, b] |= np.abs(d - lengths[j]) > tolerance
+        if a not in _TRUNK:
+            out[:, b] |= out[:, a]
     return out
 
 
