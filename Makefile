@@ -40,6 +40,7 @@ bench: $(STAMP)
 	$(VPY) benchmarks/bench_ragged.py
 	$(VPY) benchmarks/bench_synthetic.py
 	$(VPY) benchmarks/bench_pipeline.py --step 3 --per-keypoint
+	$(VPY) benchmarks/bench_tracking.py
 	$(VPY) benchmarks/bench_throughput.py
 	$(VPY) benchmarks/bench_memory.py
 
