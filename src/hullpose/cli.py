@@ -320,7 +320,24 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     e.add_argument("result", type=Path, metavar="RESULT", help="a result folder (holding keypoints3d.json) or file")
     e.add_argument("ground_truth", type=Path, metavar="GT", help="a capture folder (gt/keypoints3d.json inside) or a ground-truth file")
+    _add_export_parser(add)
     return parser
+
+
+def _add_export_parser(add: Callable[[str, str, str], argparse.ArgumentParser]) -> None:
+    from hullpose.export import FORMATS
+
+    x = add(
+        "export", "write a result as BVH (animation), TRC (OpenSim), C3D or CSV",
+        "Export a result folder. BVH animates OUT/skeleton.json, or, without one (a --no-track run), a skeleton "
+        "fitted here to keypoints3d.json (median bone lengths, inverse kinematics; said on stderr); BVH is metres, "
+        "Y up, Euler channels Z X Y. TRC, C3D and CSV are the 18 keypoints of keypoints3d.json as markers "
+        "(TRC Y up, C3D and CSV in the capture's axes). Missing keypoints are gaps the way each format marks them.",
+    )  # fmt: skip
+    x.add_argument("out", type=Path, metavar="OUT", help="a result folder (keypoints3d.json; skeleton.json when tracked)")
+    x.add_argument("--format", choices=FORMATS, required=True, help="file format")
+    x.add_argument("-o", "--output", type=Path, default=None, metavar="FILE", help="output file (default: OUT/motion.FORMAT)")
+    x.add_argument("--fps", type=_positive_float, default=None, help="frame rate, frames per second (default: the result's)")
 
 
 # --- shared pieces of the commands ------------------------------------------------------------------------------
@@ -618,6 +635,16 @@ def cmd_eval(args, console: Console) -> int:
     return EXIT_OK
 
 
+def cmd_export(args, console: Console, err: Console) -> int:
+    from hullpose.export import export_result
+
+    if not args.out.exists():
+        raise HullposeError(f"{args.out}: no such result folder or file")
+    path = export_result(args.out, args.format, args.output, fps=args.fps, say=lambda note: err.print(note, markup=False, highlight=False, soft_wrap=True))
+    console.print(f"wrote {path}", highlight=False, soft_wrap=True)
+    return EXIT_OK
+
+
 # --- entry point ------------------------------------------------------------------------------------------------
 def _error(err: Console, message: str) -> None:
     err.print(f"hullpose: error: {_one_line(message)}", markup=False, highlight=False, soft_wrap=True)
@@ -642,6 +669,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "hull": lambda: cmd_hull(args, console),
         "skeleton": lambda: cmd_skeleton(args, console),
         "eval": lambda: cmd_eval(args, console),
+        "export": lambda: cmd_export(args, console, err),
     }
     try:
         return commands[args.command]()

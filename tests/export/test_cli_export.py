@@ -1,0 +1,36 @@
+"""``hullpose export``: the command line over the exports."""
+
+from __future__ import annotations
+
+import pytest
+
+from hullpose.cli import EXIT_OK, EXIT_USAGE, main
+from hullpose.export.fit import FIT_NOTE
+
+
+@pytest.mark.parametrize("fmt", ["bvh", "trc", "c3d", "csv"])
+def test_export_writes_the_file_it_names(tracked_result, tmp_path, capsys, fmt):
+    out, _ = tracked_result
+    target = tmp_path / "sub" / f"walk.{fmt}"
+    assert main(["export", str(out), "--format", fmt, "-o", str(target)]) == EXIT_OK
+    captured = capsys.readouterr()
+    assert target.is_file() and target.stat().st_size > 1000
+    assert f"wrote {target}" in captured.out and captured.err == ""
+    assert [p.name for p in target.parent.iterdir()] == [target.name]  # no temporary left behind
+
+
+def test_bvh_of_a_no_track_run_says_it_fits_on_stderr(gappy_result, capsys):
+    out, _ = gappy_result
+    assert main(["export", str(out), "--format", "bvh"]) == EXIT_OK
+    captured = capsys.readouterr()
+    assert (out / "motion.bvh").is_file()
+    assert FIT_NOTE.format(out=out).split(":")[0] in captured.err and "fitting" not in captured.out
+
+
+def test_export_errors_are_one_line(tmp_path, capsys):
+    assert main(["export", str(tmp_path / "nothing"), "--format", "csv"]) == EXIT_USAGE
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and err[0].startswith("hullpose: error: ")
+    (tmp_path / "keypoints3d.json").write_text("{}")
+    assert main(["export", str(tmp_path), "--format", "trc"]) == EXIT_USAGE
+    assert capsys.readouterr().err.startswith("hullpose: error: ")
