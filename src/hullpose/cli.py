@@ -321,7 +321,23 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("result", type=Path, metavar="RESULT", help="a result folder (holding keypoints3d.json) or file")
     e.add_argument("ground_truth", type=Path, metavar="GT", help="a capture folder (gt/keypoints3d.json inside) or a ground-truth file")
     _add_export_parser(add)
+    _add_view_parser(add)
     return parser
+
+
+def _add_view_parser(add: Callable[[str, str, str], argparse.ArgumentParser]) -> None:
+    v = add(
+        "view", "write a self-contained HTML page showing a result in 3D",
+        "Write one offline HTML file (no server, no network): the skeleton of every frame (play/pause, frame slider, "
+        "drag to orbit, wheel to zoom; #frame=N in the address opens frame N), the floor grid, the capture's cameras "
+        "as small frusta and, with --hull, each frame's visual hull as points. The capture is the one OUT/log.jsonl names, "
+        "or CAPTURE.",
+    )  # fmt: skip
+    v.add_argument("out", type=Path, metavar="OUT", help="a result folder (keypoints3d.json; skeleton.json when tracked)")
+    v.add_argument("-o", "--output", type=Path, default=None, metavar="FILE", help="output file (default: OUT/viewer.html)")
+    v.add_argument("--capture", type=Path, default=None, metavar="CAPTURE", help="capture folder for the cameras and hulls (default: the one OUT/log.jsonl names)")
+    v.add_argument("--hull", action="store_true", help="also show each frame's visual hull as points (carves every frame: slower, larger file)")
+    v.add_argument("--grid-height", type=int, default=128, metavar="N", help="voxels along the longest side for --hull (default: %(default)s)")
 
 
 def _add_export_parser(add: Callable[[str, str, str], argparse.ArgumentParser]) -> None:
@@ -645,6 +661,21 @@ def cmd_export(args, console: Console, err: Console) -> int:
     return EXIT_OK
 
 
+def cmd_view(args, console: Console, err: Console) -> int:
+    from hullpose.view import capture_of, write_viewer
+
+    if not args.out.is_dir():
+        raise HullposeError(f"{args.out}: not a result folder")
+    capture = args.capture or capture_of(args.out)
+    if capture is None:
+        err.print("hullpose: note: no capture known (OUT/log.jsonl names none that exists; give --capture): no cameras shown", markup=False, highlight=False, soft_wrap=True)
+    if args.hull and capture is None:
+        raise HullposeError("--hull needs the capture: give --capture CAPTURE")
+    path = write_viewer(args.output or args.out / "viewer.html", args.out, capture, hull=args.hull, grid_height=args.grid_height)
+    console.print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser", highlight=False, soft_wrap=True)
+    return EXIT_OK
+
+
 # --- entry point ------------------------------------------------------------------------------------------------
 def _error(err: Console, message: str) -> None:
     err.print(f"hullpose: error: {_one_line(message)}", markup=False, highlight=False, soft_wrap=True)
@@ -670,6 +701,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "skeleton": lambda: cmd_skeleton(args, console),
         "eval": lambda: cmd_eval(args, console),
         "export": lambda: cmd_export(args, console, err),
+        "view": lambda: cmd_view(args, console, err),
     }
     try:
         return commands[args.command]()
