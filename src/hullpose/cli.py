@@ -37,7 +37,7 @@ from rich.text import Text
 import hullpose
 from hullpose.io.capture import Capture, open_capture
 from hullpose.errors import HullposeError, ReconstructionError
-from hullpose.evaluation import evaluate_files
+from hullpose.evaluation import evaluate_files, keypoint_errors
 from hullpose.pipeline import (
     FRAME_STAGES,
     MIN_PARALLEL_FRAMES,
@@ -320,9 +320,28 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     e.add_argument("result", type=Path, metavar="RESULT", help="a result folder (holding keypoints3d.json) or file")
     e.add_argument("ground_truth", type=Path, metavar="GT", help="a capture folder (gt/keypoints3d.json inside) or a ground-truth file")
+    e.add_argument("--plot", type=Path, default=None, metavar="FILE.png", help="also draw each keypoint's error over time and the mean error per keypoint (PNG)")
     _add_export_parser(add)
     _add_view_parser(add)
+    _add_overlay_parser(add)
     return parser
+
+
+def _add_overlay_parser(add: Callable[[str, str, str], argparse.ArgumentParser]) -> None:
+    o = add(
+        "overlay", "draw a result's skeleton over the capture's images",
+        "Project OUT/keypoints3d.json into the cameras and draw it over their images (or the silhouettes when the "
+        "capture has no images): bones blue (left), red (right), green (trunk); keypoints coloured by confidence, "
+        "red (0) to green (1). One camera, or all of them tiled; a PNG per frame or one MP4.",
+    )  # fmt: skip
+    o.add_argument("out", type=Path, metavar="OUT", help="a result folder (keypoints3d.json)")
+    o.add_argument("capture", type=Path, metavar="CAPTURE", help="the capture folder the result was made from")
+    o.add_argument("-o", "--output", type=Path, default=None, metavar="DIR", help="output folder (default: OUT/overlay)")
+    o.add_argument("--frames", metavar="START:STOP[:STEP]", default=None, help="frames to draw, Python slice semantics, or one index N (default: all)")
+    o.add_argument("--camera", default=None, metavar="NAME", help="only this camera (default: every camera, tiled)")
+    o.add_argument("--video", action="store_true", help="one MP4 video (OpenCV, mp4v) instead of a PNG per frame")
+    o.add_argument("--up", choices=UP_AXES, default=OPEN_DEFAULTS["up"], help="world up axis of the capture (default: %(default)s)")
+    o.add_argument("--units", default=OPEN_DEFAULTS["units"], help="world units of the calibration (default: %(default)s)")
 
 
 def _add_view_parser(add: Callable[[str, str, str], argparse.ArgumentParser]) -> None:
@@ -648,6 +667,12 @@ def cmd_eval(args, console: Console) -> int:
     if gt.is_dir():
         gt = gt / "gt" / "keypoints3d.json" if (gt / "gt" / "keypoints3d.json").exists() else gt / "keypoints3d.json"
     console.print(evaluate_files(result, gt).table(), highlight=False)
+    if args.plot is not None:
+        from hullpose.plots import plot_keypoint_errors
+
+        frames, errors = keypoint_errors(result, gt)
+        plot_keypoint_errors(args.plot, frames, errors, title=f"error per keypoint: {result.parent.name}/{result.name} against {gt.parent.parent.name}/{gt.parent.name}/{gt.name}")
+        console.print(f"wrote {args.plot}", highlight=False, soft_wrap=True)
     return EXIT_OK
 
 
@@ -673,6 +698,31 @@ def cmd_view(args, console: Console, err: Console) -> int:
         raise HullposeError("--hull needs the capture: give --capture CAPTURE")
     path = write_viewer(args.output or args.out / "viewer.html", args.out, capture, hull=args.hull, grid_height=args.grid_height)
     console.print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser", highlight=False, soft_wrap=True)
+    return EXIT_OK
+
+
+def cmd_overlay(args, console: Console) -> int:
+    from hullpose.io.keypoints import read_keypoints
+    from hullpose.io.overlay import render_overlays
+
+    result = args.out / "keypoints3d.json" if args.out.is_dir() else args.out
+    frames, kp, header = read_keypoints(result)
+    cap = _open(args)
+    rows = {f: i for i, f in enumerate(frames)}
+    available = [f for f in cap.frames if f in rows]
+    if not available:
+        raise HullposeError(f"{result} has no frame of the capture {args.capture}")
+    chosen = parse_frames(args.frames, available)
+    out_dir = args.output or (args.out if args.out.is_dir() else args.out.parent) / "overlay"
+    try:
+        paths = render_overlays(
+            cap, out_dir, frames=chosen, keypoints=kp[[rows[f] for f in chosen]], camera=args.camera,
+            video=args.video, fps=float(header.get("fps") or known_fps(cap)[0] or 30.0),
+        )  # fmt: skip
+    finally:
+        cap.close()
+    what = f"{paths[0]}" if len(paths) == 1 else f"{len(paths)} PNG files in {out_dir}"
+    console.print(f"wrote {what}", highlight=False, soft_wrap=True)
     return EXIT_OK
 
 
@@ -702,6 +752,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "eval": lambda: cmd_eval(args, console),
         "export": lambda: cmd_export(args, console, err),
         "view": lambda: cmd_view(args, console, err),
+        "overlay": lambda: cmd_overlay(args, console),
     }
     try:
         return commands[args.command]()

@@ -128,6 +128,21 @@ def evaluate_files(result: Path, ground_truth: Path) -> Evaluation:
 
     PCK counts a missing keypoint as wrong; MPJPE is over the keypoints that were found.
     """
+    frames, pred, gt, to_mm = common_frames(result, ground_truth)
+    return evaluate_arrays(pred, gt, to_mm=to_mm, frames=frames)
+
+
+def keypoint_errors(result: Path, ground_truth: Path) -> tuple[list[int], np.ndarray]:
+    """The common frames and (F, 18) each keypoint's error there, millimetres (NaN where it is missing)."""
+    frames, pred, gt, to_mm = common_frames(result, ground_truth)
+    present = (pred[..., 3] > 0) & np.all(np.isfinite(pred[..., :3]), axis=-1)
+    err = np.linalg.norm(pred[..., :3] - gt[..., :3], axis=-1) * to_mm
+    return frames, np.where(present, err, np.nan)
+
+
+def common_frames(result: Path, ground_truth: Path) -> tuple[list[int], np.ndarray, np.ndarray, float]:
+    """The frames both files have, the result's and the truth's (F, 18, 4) keypoints there, and millimetres
+    per unit of their (equal) units."""
     rf, rk, rh = read_keypoints(result)
     gf, gk, gh = read_keypoints(ground_truth)
     ru, gu = rh.get("units", "m"), gh.get("units", "m")
@@ -140,4 +155,4 @@ def evaluate_files(result: Path, ground_truth: Path) -> Evaluation:
     gi = {f: i for i, f in enumerate(gf)}
     pred = rk[[ri[f] for f in common]]
     gt = gk[[gi[f] for f in common]]
-    return evaluate_arrays(pred, gt, to_mm=_TO_MM.get(ru, 1.0), frames=common)
+    return common, pred, gt, _TO_MM.get(ru, 1.0)

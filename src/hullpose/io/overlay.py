@@ -1,19 +1,47 @@
-"""The skeleton drawn over camera images: bones coloured by side, keypoints found drawn as dots."""
+"""The skeleton drawn over camera images: bones coloured by side, keypoints coloured by confidence; one
+camera or all of them tiled, written as PNG frames or an MP4 video."""
 
 from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Iterable, Iterator
 
 import cv2
 import numpy as np
 
+from hullpose.errors import HullposeError
 from hullpose.io.cameras import Camera
 from hullpose.io.keypoints import BONES, INDEX
+
+#: Bone colours (RGB) of the person's left side, right side and trunk.
+SIDE_COLOURS: dict[str, tuple[int, int, int]] = {"left": (40, 120, 255), "right": (255, 60, 40), "": (40, 220, 60)}
+#: The widest a tile of the all-cameras picture gets, pixels.
+TILE_WIDTH = 480
+
+
+def side_colour(name: str) -> tuple[int, int, int]:
+    """RGB colour of a keypoint's or bone's side (by the name of its keypoint)."""
+    return SIDE_COLOURS["left"] if name.startswith("left_") else SIDE_COLOURS["right"] if name.startswith("right_") else SIDE_COLOURS[""]
+
+
+def confidence_colour(confidence: float) -> tuple[int, int, int]:
+    """RGB colour of a confidence in [0, 1]: red (0) through yellow to green (1)."""
+    c = min(max(float(confidence), 0.0), 1.0)
+    return int(240 - 180 * c), int(60 + 180 * c), int(40 + 60 * c)
+
+
+def _pixel(p: np.ndarray) -> tuple[int, int]:
+    return int(round(float(p[0]))), int(round(float(p[1])))
 
 
 def draw_keypoints(image: np.ndarray, camera: Camera, keypoints: np.ndarray, *, radius: int = 4) -> np.ndarray:
     """The 18-keypoint skeleton projected through ``camera`` and drawn onto a copy of an RGB image.
 
-    Bones of the person's left side are drawn in blue, right side in red, the trunk in green; keypoints
-    with confidence 0 are left out.
+    Bones of the person's left side are blue, right side red, the trunk green; each keypoint found is a dot
+    coloured by its confidence (:func:`confidence_colour`) ringed in its side's colour; keypoints with
+    confidence 0 are left out.
 
     Parameters
     ----------
@@ -25,20 +53,143 @@ def draw_keypoints(image: np.ndarray, camera: Camera, keypoints: np.ndarray, *, 
     """
     out = np.ascontiguousarray(image.copy())
     kp = np.asarray(keypoints, float)
-    found = kp[:, 3] > 0
+    found = (kp[:, 3] > 0) & np.all(np.isfinite(kp[:, :3]), axis=1)
     uv = np.full((len(kp), 2), np.nan)
     if found.any():
         uv[found] = camera.project(kp[found, :3])
-    colours = {"left": (40, 120, 255), "right": (255, 60, 40), "": (40, 220, 60)}
-
-    def colour(name: str):
-        return colours["left"] if name.startswith("left_") else colours["right"] if name.startswith("right_") else colours[""]
-
+    thick = max(2, radius // 2)
     for a, b in BONES:
         pa, pb = uv[INDEX[a]], uv[INDEX[b]]
         if np.all(np.isfinite(pa)) and np.all(np.isfinite(pb)):
-            cv2.line(out, tuple(int(round(v)) for v in pa), tuple(int(round(v)) for v in pb), colour(b), 2, cv2.LINE_AA)
+            cv2.line(out, _pixel(pa), _pixel(pb), side_colour(b), thick, cv2.LINE_AA)
     for name, i in INDEX.items():
         if np.all(np.isfinite(uv[i])):
-            cv2.circle(out, tuple(int(round(v)) for v in uv[i]), radius, colour(name), -1, cv2.LINE_AA)
+            cv2.circle(out, _pixel(uv[i]), radius + 1, side_colour(name), -1, cv2.LINE_AA)
+            cv2.circle(out, _pixel(uv[i]), max(1, radius - 1), confidence_colour(kp[i, 3]), -1, cv2.LINE_AA)
     return out
+
+
+def label(image: np.ndarray, text: str) -> np.ndarray:
+    """``image`` with ``text`` written in its top-left corner (white on a dark band)."""
+    out = image.copy()
+    scale = max(0.4, image.shape[1] / 1200)
+    (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    cv2.rectangle(out, (0, 0), (w + 8, h + base + 8), (20, 20, 20), -1)
+    cv2.putText(out, text, (4, h + 4), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+    return out
+
+
+def tile(images: list[np.ndarray], width: int = TILE_WIDTH) -> np.ndarray:
+    """The images side by side in a near-square grid, each scaled to ``width`` pixels wide (at most its own)."""
+    w = min(width, max(im.shape[1] for im in images))
+    h = max(int(round(im.shape[0] * w / im.shape[1])) for im in images)
+    cols = math.ceil(math.sqrt(len(images)))
+    rows = math.ceil(len(images) / cols)
+    out = np.zeros((rows * h, cols * w, 3), np.uint8)
+    for n, im in enumerate(images):
+        scaled = cv2.resize(im, (w, int(round(im.shape[0] * w / im.shape[1]))), interpolation=cv2.INTER_AREA)
+        r, c = divmod(n, cols)
+        out[r * h : r * h + scaled.shape[0], c * w : (c + 1) * w] = scaled
+    return out
+
+
+def write_png(path: Path, image: np.ndarray) -> None:
+    """Write an RGB image as PNG, atomically (a temporary file renamed)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.png")
+    try:
+        if not cv2.imwrite(str(tmp), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):
+            raise HullposeError(f"{path}: cannot write the PNG")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_mp4(path: Path, images: Iterable[np.ndarray], fps: float) -> int:
+    """Write RGB images (all one size) as an MP4 video (OpenCV's ``mp4v``), atomically; returns the frame count."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.mp4")
+    writer, count = None, 0
+    try:
+        for im in images:
+            if writer is None:
+                writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (im.shape[1], im.shape[0]))
+                if not writer.isOpened():
+                    raise HullposeError(f"{path}: OpenCV cannot write an MP4 video here")
+            writer.write(cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
+            count += 1
+        if writer is None:
+            raise HullposeError(f"{path}: no frames to write")
+        writer.release()
+        writer = None
+        os.replace(tmp, path)
+    finally:
+        if writer is not None:
+            writer.release()
+        tmp.unlink(missing_ok=True)
+    return count
+
+
+def camera_picture(capture, cam_index: int, frame: int) -> np.ndarray:
+    """The RGB picture a camera saw at ``frame``: its image, else its silhouette (white on black)."""
+    if capture.has_images:
+        return capture.read_image(cam_index, frame)
+    mask = capture.read_mask(cam_index, frame)
+    return np.repeat((mask.astype(np.uint8) * 255)[..., None], 3, axis=2)
+
+
+def overlay_frame(capture, frame: int, keypoints: np.ndarray, cameras: list[int]) -> np.ndarray:
+    """The skeleton over the pictures of ``cameras`` (indices) at ``frame``: one picture, or all tiled."""
+    pictures = []
+    for i in cameras:
+        cam = capture.cameras[i]
+        radius = max(3, int(round((cam.size or (640, 480))[0] / 160)))
+        drawn = draw_keypoints(camera_picture(capture, i, frame), cam, keypoints, radius=radius)
+        pictures.append(label(drawn, f"{cam.name}  frame {frame}"))
+    return pictures[0] if len(pictures) == 1 else tile(pictures)
+
+
+def overlay_frames(capture, frames: list[int], keypoints: np.ndarray, cameras: list[int]) -> Iterator[np.ndarray]:
+    """:func:`overlay_frame` of each frame, ``keypoints`` (F, 18, 4) in the same order."""
+    for f, kp in zip(frames, keypoints):
+        yield overlay_frame(capture, f, kp, cameras)
+
+
+def camera_indices(capture, camera: str | None) -> list[int]:
+    """Indices of the camera named ``camera`` (None: every camera)."""
+    names = capture.cameras.names
+    if camera is None:
+        return list(range(len(names)))
+    if camera not in names:
+        raise HullposeError(f"--camera {camera!r} is not in the capture (cameras: {', '.join(names)})")
+    return [names.index(camera)]
+
+
+def render_overlays(
+    capture,
+    out_dir: Path,
+    *,
+    frames: list[int],
+    keypoints: np.ndarray,
+    camera: str | None = None,
+    video: bool = False,
+    fps: float = 30.0,
+) -> list[Path]:
+    """Write the overlays of ``frames`` (keypoints (F, 18, 4) in their order) into ``out_dir``: one PNG per
+    frame (``frame_NNNNNN.png``), or with ``video`` one ``overlay.mp4`` at ``fps``. Returns the files."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cams = camera_indices(capture, camera)
+    stem = "overlay" if camera is None else f"overlay_{camera}"
+    pictures = overlay_frames(capture, frames, keypoints, cams)
+    if video:
+        path = out_dir / f"{stem}.mp4"
+        write_mp4(path, pictures, fps)
+        return [path]
+    paths = []
+    for f, picture in zip(frames, pictures):
+        path = out_dir / (f"frame_{f:06d}.png" if camera is None else f"{camera}_{f:06d}.png")
+        write_png(path, picture)
+        paths.append(path)
+    return paths
