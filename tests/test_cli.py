@@ -290,6 +290,9 @@ def test_demo(tmp_path, capsys):
     assert re.search(r"^MPJPE \d+\.\d mm, PCK@50mm ", out, re.M), out  # evaluated, not "not available"
     assert (tmp_path / "demo" / "capture" / "gt" / "keypoints3d.json").is_file()
     assert len(_frame_records(tmp_path / "demo" / "result")) == 20
+    viewer, overlay = tmp_path / "demo" / "result" / "viewer.html", tmp_path / "demo" / "result" / "overlay" / "frame_000010.png"
+    assert viewer.stat().st_size > 10_000 and overlay.stat().st_size > 10_000
+    assert f"viewer: {viewer}" in out and f"overlay: {overlay}" in out
 
 
 def test_exit_codes():

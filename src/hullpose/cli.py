@@ -239,7 +239,8 @@ def build_parser() -> argparse.ArgumentParser:
         "demo", "write a synthetic capture and reconstruct it (a quick end-to-end check)",
         f"Write a synthetic capture ({DEMO_CAPTURE['cameras']} cameras, {DEMO_CAPTURE['frames']} frames of a "
         f"{DEMO_CAPTURE['motion']}, {_fmt_size(DEMO_CAPTURE['size'])} px) into OUT/capture, run the whole pipeline "
-        "into OUT/result and print a summary (frames ok/partial/failed, per-stage times, MPJPE against the ground truth).",
+        "into OUT/result and print a summary (frames ok/partial/failed, per-stage times, MPJPE against the ground truth); "
+        "then write OUT/result/viewer.html (hullpose view) and an overlay of the middle frame in OUT/result/overlay.",
     )  # fmt: skip
     d.add_argument("out", nargs="?", type=Path, default=Path("hullpose-demo"), metavar="OUT", help="output folder (default: %(default)s)")
     d.add_argument("--grid-height", type=int, default=DEFAULT_GRID_HEIGHT, metavar="N", help="voxels along the longest side of the bounding box (default: %(default)s voxels)")
@@ -534,8 +535,26 @@ def cmd_demo(args, console: Console, err: Console) -> int:
         )
     if args.quiet:
         _report_failed(results, err)
-    final.print(f"results: {', '.join(str(res_dir / n) for n in _written(run))}", highlight=False, soft_wrap=True)
+    with console.status("writing the viewer and an overlay"):
+        viewer, overlay = _demo_pictures(cap, res_dir, min(args.grid_height, 128))
+    final.print(
+        f"results: {', '.join(str(res_dir / n) for n in _written(run))}; viewer: {viewer} (open it in a browser); overlay: {overlay}",
+        highlight=False, soft_wrap=True,
+    )  # fmt: skip
     return exit_code(results)
+
+
+def _demo_pictures(cap: Capture, res_dir: Path, grid_height: int) -> tuple[Path, Path]:
+    """The demo's viewer page (with the cameras and hulls) and an overlay of its middle frame on every camera."""
+    from hullpose.io.keypoints import read_keypoints
+    from hullpose.io.overlay import render_overlays
+    from hullpose.view import write_viewer
+
+    viewer = write_viewer(res_dir / "viewer.html", res_dir, Path(cap.root), hull=True, grid_height=grid_height)
+    frames, kp, _ = read_keypoints(res_dir / "keypoints3d.json")
+    middle = len(frames) // 2
+    overlay = render_overlays(cap, res_dir / "overlay", frames=[frames[middle]], keypoints=kp[middle : middle + 1])[0]
+    return viewer, overlay
 
 
 def cmd_run(args, console: Console, err: Console) -> int:
