@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from hullpose import synthetic as syn
 from hullpose.body.kinematics import Skeleton, bone_lengths_of, inverse_kinematics
@@ -40,3 +41,22 @@ def write_tracked(out: Path, points: np.ndarray) -> Motion:
     return motion
 
 
+# --- fixtures (imported by the test modules: a conftest.py here would shadow tests/conftest.py's module name) ---
+@pytest.fixture(scope="session")
+def walk_points() -> np.ndarray:
+    return walk_keypoints()
+
+
+@pytest.fixture
+def tracked_result(tmp_path, walk_points) -> tuple[Path, Motion]:
+    """A result folder with keypoints3d.json and skeleton.json, no gaps."""
+    out = tmp_path / "tracked"
+    write_result(out, walk_points)
+    return out, write_tracked(out, walk_points)
+
+
+@pytest.fixture
+def gappy_result(tmp_path, walk_points) -> tuple[Path, np.ndarray]:
+    """A result folder with keypoints3d.json only (a --no-track run), some keypoints missing."""
+    out = tmp_path / "gappy"
+    return out, write_result(out, walk_points, GAPS)

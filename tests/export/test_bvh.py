@@ -13,7 +13,7 @@ from hullpose.export import export_result, fit_motion, read_markers  # noqa: E40
 from hullpose.export._common import y_up_matrix  # noqa: E402
 from hullpose.export.fit import FIT_NOTE  # noqa: E402
 
-from export_results import FPS, GAPS  # noqa: E402
+from export_results import FPS, GAPS, gappy_result, tracked_result, walk_points  # noqa: E402,F401  (fixtures)
 
 
 def bvh_world_positions(path) -> tuple[dict[str, np.ndarray], float, int]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from export_results import gappy_result, tracked_result, walk_points  # noqa: F401  (fixtures)
 
 from hullpose.cli import EXIT_OK, EXIT_USAGE, main
 from hullpose.export.fit import FIT_NOTE

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from export_results import FPS, FRAMES, GAPS
+from export_results import FPS, FRAMES, GAPS, gappy_result, walk_points  # noqa: F401  (fixtures)
 
 from hullpose.errors import HullposeError
 from hullpose.export import export_result, read_markers
