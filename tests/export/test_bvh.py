@@ -93,3 +93,18 @@ def test_fitted_motion_marks_the_filled_frames(gappy_result):
     motion = fit_motion(read_markers(out))
     gap_rows = {row for row, _ in GAPS}
     assert [i for i, s in enumerate(motion.states) if s == "filled"] == sorted(gap_rows)
+
+
+def test_round_trip_of_a_tracked_hullpose_run(synthetic_capture, tmp_path):
+    from hullpose.cli import EXIT_OK, main
+    from hullpose.io.keypoints import read_keypoints
+
+    out = tmp_path / "run"
+    assert main(["run", str(synthetic_capture), "-o", str(out), "--grid-height", "64", "--workers", "1", "-q"]) == EXIT_OK
+    assert (out / "skeleton.json").is_file()  # hullpose run tracks, and the BVH animates its skeleton
+    notes = []
+    joints = joints_array(bvh_world_positions(export_result(out, "bvh", say=notes.append))[0])
+    _, kp, _ = read_keypoints(out / "keypoints3d.json")
+    found = kp[..., 3] > 0
+    assert notes == [] and found.any()
+    assert np.linalg.norm(joint_keypoints(joints) - kp[..., :3], axis=-1)[found].max() < 1e-3
