@@ -39,7 +39,8 @@ def plot_keypoint_errors(path: Path, frames: list[int], errors_mm: np.ndarray, *
     for bar, share in zip(bars, found.mean(axis=0)):
         bottom.annotate(f"{100 * share:.0f}%", (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center", va="bottom", fontsize=7)
     bottom.set_xticks(np.arange(len(KEYPOINT_NAMES)), KEYPOINT_NAMES, rotation=45, ha="right", fontsize=8)
-    bottom.set(ylabel="mean error (mm)", title=f"mean error per keypoint (labels: share of frames found); MPJPE {np.nanmean(err):.1f} mm")
+    mpjpe = f"MPJPE {np.nanmean(err):.1f} mm" if found.any() else "no keypoint found"
+    bottom.set(ylabel="mean error (mm)", title=f"mean error per keypoint (labels: share of frames found); {mpjpe}")
     bottom.grid(axis="y", alpha=0.3)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -6,6 +6,7 @@ import pytest
 from export_results import gappy_result, tracked_result, walk_points  # noqa: F401  (fixtures)
 
 from hullpose.cli import EXIT_OK, EXIT_USAGE, main
+from hullpose.export import export_result
 from hullpose.export.fit import FIT_NOTE
 
 
@@ -35,3 +36,17 @@ def test_export_errors_are_one_line(tmp_path, capsys):
     (tmp_path / "keypoints3d.json").write_text("{}")
     assert main(["export", str(tmp_path), "--format", "trc"]) == EXIT_USAGE
     assert capsys.readouterr().err.startswith("hullpose: error: ")
+
+
+@pytest.mark.parametrize("command", ["export", "view", "overlay"])
+def test_help_of_the_new_commands(command, capsys):
+    assert main([command, "--help"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert f"usage: hullpose {command}" in out and "exit codes:" in out
+
+
+def test_a_keypoints_file_finds_the_skeleton_beside_it(tracked_result):
+    out, _ = tracked_result
+    notes = []
+    export_result(out / "keypoints3d.json", "bvh", out / "file.bvh", say=notes.append)
+    assert notes == []  # skeleton.json beside the file was used

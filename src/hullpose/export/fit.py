@@ -56,12 +56,14 @@ def fit_motion(markers: Markers) -> Motion:
 
 
 def motion_of(out: Path, markers: Markers, say=print) -> Motion:
-    """``OUT/skeleton.json``'s motion when the result has one, else :func:`fit_motion` (and ``say`` so)."""
-    path = Path(out) / "skeleton.json"
-    if Path(out).is_dir() and path.is_file():
+    """``OUT/skeleton.json``'s motion when the result has one, else :func:`fit_motion` (and ``say`` so).
+    ``out`` is a result folder, or a keypoints file whose folder holds the skeleton."""
+    folder = Path(out) if Path(out).is_dir() else Path(out).parent
+    path = folder / "skeleton.json"
+    if path.is_file():
         motion, meta = read_skeleton(path)
         if meta.get("units", "m") != markers.units:
             raise HullposeError(f"{path} is in {meta.get('units')}, keypoints3d.json in {markers.units}")
         return motion
-    say(FIT_NOTE.format(out=out))
+    say(FIT_NOTE.format(out=folder))
     return fit_motion(markers)

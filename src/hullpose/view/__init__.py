@@ -112,8 +112,25 @@ def hull_points(capture: Path, frames: list[int], grid_height: int, up: str, uni
     return out
 
 
+def camera_glyphs(capture: Path, up: str, units: str) -> list[dict]:
+    """:func:`camera_glyph` of every camera of the capture, 25 cm deep, in the page's coordinates."""
+    from hullpose.io.capture import open_capture
+
+    m = to_display(up, units)
+    cap = open_capture(capture, up=up, units=units)
+    glyphs = [camera_glyph(c, 0.25 / metres_per_unit(units)) for c in cap.cameras]
+    cap.close()
+    return [{**g, "center": m @ g["center"], "corners": g["corners"] @ m.T} for g in glyphs]
+
+
 def _side(name: str) -> str:
     return "left" if name.startswith("left_") else "right" if name.startswith("right_") else "trunk"
+
+
+def _step(frames: list[int]) -> int:
+    """The frame step of evenly spaced frames (1 otherwise): the page plays at fps over it."""
+    steps = set(np.diff(frames).tolist())
+    return steps.pop() if len(steps) == 1 and min(steps) > 0 else 1
 
 
 def _rounded(points: np.ndarray) -> list:
@@ -130,20 +147,12 @@ def _encoded(points: np.ndarray | None) -> str | None:
 
 def build_scene(out: Path, capture: Path | None = None, *, hull: bool = False, grid_height: int = 128) -> dict:
     """The page's scene (plain JSON values) of the result ``out``; ``capture`` gives the cameras and hulls."""
-    from hullpose.export._common import frame_step
-    from hullpose.io.capture import open_capture
-
     frames, points, confidence, header = skeleton_points(out)
     up, units = str(header.get("up", "+z")), str(header.get("units", "m"))
     m = to_display(up, units)
     shown = points @ m.T
     fps = float(header.get("fps") or DEFAULT_FPS)
-    cameras = []
-    if capture is not None:
-        cap = open_capture(capture, up=up, units=units)
-        depth = 0.25 / metres_per_unit(units)
-        cameras = [{**g, "center": m @ g["center"], "corners": g["corners"] @ m.T} for g in (camera_glyph(c, depth) for c in cap.cameras)]
-        cap.close()
+    cameras = [] if capture is None else camera_glyphs(capture, up, units)
     hulls = [] if not (hull and capture is not None) else hull_points(capture, frames, grid_height, up, units)
     centre = np.nanmean(shown.reshape(-1, 3), axis=0) if np.isfinite(shown).any() else np.array([0.0, 0.0, 1.0])
     spread = [np.linalg.norm(g["center"][:2] - centre[:2]) for g in cameras] or [2.0]
@@ -153,7 +162,7 @@ def build_scene(out: Path, capture: Path | None = None, *, hull: bool = False, g
         + (f", {len(cameras)} cameras" if cameras else ""),
         "frames": [int(f) for f in frames],
         "fps": fps,
-        "rate": fps / frame_step(np.array(frames)) if len(set(np.diff(frames))) <= 1 else fps,
+        "rate": fps / _step(frames),
         "keypoints": [_rounded(p) for p in shown],
         "confidence": [[round(float(c), 3) for c in row] for row in confidence],
         "bones": [[index[a], index[b], _side(b)] for a, b in BONES],
