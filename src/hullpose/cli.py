@@ -720,6 +720,12 @@ def cmd_view(args, console: Console, err: Console) -> int:
     return EXIT_OK
 
 
+def _even_step(frames: list[int]) -> int:
+    """The step between evenly spaced frames (1 otherwise), so a video of every N-th frame plays in real time."""
+    steps = set(np.diff(frames).tolist())
+    return steps.pop() if len(steps) == 1 and min(steps) > 0 else 1
+
+
 def cmd_overlay(args, console: Console) -> int:
     from hullpose.io.keypoints import read_keypoints
     from hullpose.io.overlay import render_overlays
@@ -736,7 +742,7 @@ def cmd_overlay(args, console: Console) -> int:
     try:
         paths = render_overlays(
             cap, out_dir, frames=chosen, keypoints=kp[[rows[f] for f in chosen]], camera=args.camera,
-            video=args.video, fps=float(header.get("fps") or known_fps(cap)[0] or 30.0),
+            video=args.video, fps=float(header.get("fps") or known_fps(cap)[0] or 30.0) / _even_step(chosen),
         )  # fmt: skip
     finally:
         cap.close()

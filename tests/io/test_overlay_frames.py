@@ -68,6 +68,13 @@ def test_all_cameras_tiled_and_a_video(result, synthetic_capture, tmp_path):
     video.release()
     assert len(frames) == 3 and frames[0].shape[:2] == (240, 320)
     assert [p.name for p in (tmp_path / "mp4").iterdir()] == ["overlay.mp4"]
+    fps = json.loads((result / "keypoints3d.json").read_text())["fps"]
+    assert video.open(str(tmp_path / "mp4" / "overlay.mp4")) and video.get(cv2.CAP_PROP_FPS) == pytest.approx(fps, rel=1e-3)
+    video.release()
+    assert main(["overlay", str(result), str(synthetic_capture), "-o", str(tmp_path / "half"), "--video", "--frames", "0:3:2"]) == EXIT_OK
+    half = cv2.VideoCapture(str(tmp_path / "half" / "overlay.mp4"))
+    assert half.get(cv2.CAP_PROP_FRAME_COUNT) == 2 and half.get(cv2.CAP_PROP_FPS) == pytest.approx(fps / 2, rel=1e-3)  # real time
+    half.release()
 
 
 def test_silhouettes_when_there_are_no_images(result, capture_copy, tmp_path):
