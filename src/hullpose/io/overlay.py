@@ -139,13 +139,28 @@ def camera_picture(capture, cam_index: int, frame: int) -> np.ndarray:
     return np.repeat((mask.astype(np.uint8) * 255)[..., None], 3, axis=2)
 
 
+def scaled(camera: Camera, picture: np.ndarray, width: int) -> tuple[Camera, np.ndarray]:
+    """The camera and its picture scaled down to ``width`` pixels wide (as they are if narrower), so that
+    tiles are drawn at the size they are shown (lines keep their width)."""
+    h, w = picture.shape[:2]
+    if w <= width:
+        return camera, picture
+    s = width / w
+    size = (width, int(round(h * s)))
+    K = np.diag([s, s, 1.0]) @ camera.K  # pixels scale; distortion acts before K, on normalised coordinates
+    small = Camera(camera.name, K, camera.dist, camera.R, camera.t, size)
+    return small, cv2.resize(picture, size, interpolation=cv2.INTER_AREA)
+
+
 def overlay_frame(capture, frame: int, keypoints: np.ndarray, cameras: list[int]) -> np.ndarray:
     """The skeleton over the pictures of ``cameras`` (indices) at ``frame``: one picture, or all tiled."""
     pictures = []
     for i in cameras:
-        cam = capture.cameras[i]
-        radius = max(3, int(round((cam.size or (640, 480))[0] / 160)))
-        drawn = draw_keypoints(camera_picture(capture, i, frame), cam, keypoints, radius=radius)
+        cam, picture = capture.cameras[i], camera_picture(capture, i, frame)
+        if len(cameras) > 1:
+            cam, picture = scaled(cam, picture, TILE_WIDTH)
+        radius = max(3, int(round(picture.shape[1] / 160)))
+        drawn = draw_keypoints(picture, cam, keypoints, radius=radius)
         pictures.append(label(drawn, f"{cam.name}  frame {frame}"))
     return pictures[0] if len(pictures) == 1 else tile(pictures)
 
