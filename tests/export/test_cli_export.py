@@ -50,3 +50,20 @@ def test_a_keypoints_file_finds_the_skeleton_beside_it(tracked_result):
     notes = []
     export_result(out / "keypoints3d.json", "bvh", out / "file.bvh", say=notes.append)
     assert notes == []  # skeleton.json beside the file was used
+
+
+def test_the_viewer_shows_the_tracked_skeleton(tracked_result):
+    import numpy as np
+
+    from hullpose.view import build_scene
+
+    from export_results import FRAMES, FPS
+    from hullpose.io.keypoints import read_keypoints, write_keypoints
+
+    out, motion = tracked_result
+    _, kp, _ = read_keypoints(out / "keypoints3d.json")
+    kp[..., 2] += 0.1  # keypoints3d.json no longer agrees with skeleton.json: the page must show the latter
+    write_keypoints(out / "keypoints3d.json", FRAMES, kp, fps=FPS)
+    scene = build_scene(out)
+    assert "tracked skeleton" in scene["title"]
+    assert np.allclose(np.array(scene["keypoints"], float), motion.keypoints(), atol=1e-4)
