@@ -29,8 +29,8 @@ from hullpose.tracking import TrackingParams, track
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
-def _per_frame(name: str) -> tuple[list[int], np.ndarray, float, float | None, int]:
-    """Frames, per-frame keypoints (F, 18, 4), median pipeline ms per frame, fps and cameras of a capture."""
+def _per_frame(name: str) -> tuple[list[int], np.ndarray, list, float, float | None, int]:
+    """Frames, per-frame keypoints (F, 18, 4), medial points, median pipeline ms per frame, fps and cameras."""
     cap = open_capture(SHARED / name)
     rec = Reconstructor(cap, PipelineOptions())
     rec.keypoints(cap.frames[0])  # warm-up: numba's caches are not part of a frame's time
@@ -38,7 +38,7 @@ def _per_frame(name: str) -> tuple[list[int], np.ndarray, float, float | None, i
     kp = np.stack([r.keypoints if r.keypoints is not None else np.full((18, 4), np.nan) for r in results])
     kp[~np.isfinite(kp[..., 3]), 3] = 0
     ms = statistics.median(r.timings["total"] for r in results) * 1000
-    return cap.frames, kp, ms, known_fps(cap)[0], len(cap.cameras)
+    return cap.frames, kp, [r.medial for r in results], ms, known_fps(cap)[0], len(cap.cameras)
 
 
 def _row(name: str, how: str, ev: Evaluation) -> str:
@@ -60,12 +60,12 @@ def main(argv: list[str] | None = None) -> int:
     params = TrackingParams(cutoff_hz=args.smoothing_hz)
     rows, speed = [], []
     for name in names:
-        frames, kp, pipeline_ms, fps, cameras = _per_frame(name)
+        frames, kp, medial, pipeline_ms, fps, cameras = _per_frame(name)
         gf, gk, _ = read_keypoints(SHARED / name / "gt" / "keypoints3d.json")
         gi = {f: i for i, f in enumerate(gf)}
         gt = gk[[gi[f] for f in frames]]
         t0 = time.perf_counter()
-        tracked = track(frames, kp, fps, params)
+        tracked = track(frames, kp, fps, params, medial=medial)
         track_ms = (time.perf_counter() - t0) * 1000 / len(frames)
         rows.append(_row(f"{name} ({cameras} cams)", "per frame", evaluate_arrays(kp, gt, frames=frames)))
         rows.append(_row("", "**tracked**", evaluate_arrays(tracked.keypoints, gt, frames=frames)))

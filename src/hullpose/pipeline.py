@@ -23,12 +23,22 @@ import numpy as np
 
 from hullpose.body import register
 from hullpose.skeleton.anchors import top_peaks
+from hullpose.skeleton.medial import medial_points
 from hullpose.skeleton.thinning import thin_listed
 from hullpose.io.capture import Capture, open_capture
 from hullpose.hull.carving import visual_hull
 from hullpose.errors import CaptureError, HullposeError
 from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
-from hullpose.io.runlog import TRACKING_KEY, check_same_run, header_line, keypoints_from_log, keypoints_to_log, read_log
+from hullpose.io.runlog import (
+    TRACKING_KEY,
+    check_same_run,
+    header_line,
+    keypoints_from_log,
+    keypoints_to_log,
+    points_from_log,
+    points_to_log,
+    read_log,
+)
 from hullpose.io.skeleton_file import write_skeleton
 from hullpose.tracking import Tracked, TrackingError, TrackingParams
 from hullpose.tracking import track as track_sequence
@@ -100,6 +110,9 @@ class FrameResult:
     keypoints: np.ndarray | None = None  # (18, 4): x, y, z, confidence
     timings: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    #: (M, 3) float32 points along the hull's medial axis (:func:`~hullpose.skeleton.medial.medial_points`),
+    #: the hull evidence tracking fits the limbs to; None when the frame got no skeleton.
+    medial: np.ndarray | None = None
 
     def log_record(self) -> dict:
         return {
@@ -110,6 +123,7 @@ class FrameResult:
             "notes": self.notes,
             "timings_ms": {k: round(v * 1000, 2) for k, v in self.timings.items()},
             "keypoints": keypoints_to_log(self.keypoints),
+            "medial": points_to_log(self.medial),
         }
 
     @classmethod
@@ -123,6 +137,7 @@ class FrameResult:
             keypoints=keypoints_from_log(record.get("keypoints")),
             timings={k: v / 1000 for k, v in record.get("timings_ms", {}).items()},
             notes=list(record.get("notes", [])),
+            medial=points_from_log(record.get("medial")),
         )
 
 
@@ -260,6 +275,7 @@ class Reconstructor:
             t = time.perf_counter()
             skel = self.skeleton(hull)
             res.timings["thinning"] = time.perf_counter() - t
+            res.medial = medial_points(skel.meta["listed"].voxels, skel)
             stage = "registration"
             t = time.perf_counter()
             reg = register(skel, hull, up=self.capture.cameras.up_vector, listed=skel.meta.get("listed"))
@@ -477,7 +493,8 @@ def run_capture(
 def _track(results: list[FrameResult], capture: Capture, params: TrackingParams) -> tuple[Tracked | None, str]:
     """The tracked sequence of the per-frame results, or None and why not."""
     try:
-        return track_sequence([r.frame for r in results], _per_frame_keypoints(results), capture.fps, params), ""
+        medial = [r.medial for r in results]
+        return track_sequence([r.frame for r in results], _per_frame_keypoints(results), capture.fps, params, medial=medial), ""
     except TrackingError as exc:
         return None, f"not tracked, keypoints are per frame: {exc}"
 

@@ -10,6 +10,7 @@ record; a resumed run drops it (and anything after it) and writes a new one when
 
 from __future__ import annotations
 
+import base64
 import json
 import math
 from pathlib import Path
@@ -100,3 +101,20 @@ def _differences(logged: dict, current: dict, prefix: str = "") -> list[str]:
         elif a != b:
             out.append(f"{prefix}{key}: {a!r} -> {b!r}")
     return out[:3]
+
+
+def points_to_log(points: np.ndarray | None) -> str | None:
+    """(N, 3) float32 points as base64 of their little-endian bytes (a few KB a frame, exact)."""
+    if points is None:
+        return None
+    return base64.b64encode(np.ascontiguousarray(points, dtype="<f4").tobytes()).decode("ascii")
+
+
+def points_from_log(text: str | None) -> np.ndarray | None:
+    """The (N, 3) float32 points :func:`points_to_log` wrote."""
+    if text is None:
+        return None
+    data = base64.b64decode(text.encode("ascii"), validate=True)
+    if len(data) % 12:
+        raise ValueError(f"{len(data)} bytes are not whole float32 points")
+    return np.frombuffer(data, dtype="<f4").reshape(-1, 3).astype(np.float32)

@@ -17,6 +17,7 @@ import contextlib
 import math
 from dataclasses import dataclass, field
 from functools import reduce
+from typing import Sequence
 
 import numpy as np
 from scipy.ndimage import binary_closing
@@ -26,6 +27,7 @@ from hullpose.errors import HullposeError
 from hullpose.io.skeleton_file import Motion
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, apply_labels, consistent_labels
+from hullpose.tracking.medial_fit import fit_to_medial_axis
 from hullpose.tracking.smoothing import penalty_for_cutoff, robust_smooth
 
 #: Frame rate assumed for the smoothing when a capture does not say its own.
@@ -118,11 +120,20 @@ class _Timeline:
         return int(self.first + int(i) * self.step)
 
 
-def track(frames: list[int], keypoints: np.ndarray, fps: float | None, params: TrackingParams = TrackingParams()) -> Tracked:
+def track(
+    frames: list[int],
+    keypoints: np.ndarray,
+    fps: float | None,
+    params: TrackingParams = TrackingParams(),
+    *,
+    medial: Sequence[np.ndarray | None] | None = None,
+) -> Tracked:
     """Track a sequence's per-frame keypoints (F, K, 4: x, y, z, confidence; confidence 0 = missing).
 
     ``frames`` increasing; frames between them that are absent are filled where tracked frames surround them.
-    Raises :class:`TrackingError` when some bone is never seen with both ends.
+    ``medial``: each frame's medial points (M, 3), the hull evidence: when given, the first track's elbows
+    and knees are fitted to them (:mod:`.medial_fit`) and the sequence is tracked again with those as
+    evidence. Raises :class:`TrackingError` when some bone is never seen with both ends.
     """
     frames = [int(f) for f in frames]
     kp = np.asarray(keypoints, float)
@@ -130,6 +141,8 @@ def track(frames: list[int], keypoints: np.ndarray, fps: float | None, params: T
         raise ValueError(f"keypoints must be (F={len(frames)}, 18, 4), got {kp.shape}")
     if not frames:
         raise TrackingError("no frames to track")
+    if medial is not None and len(medial) != len(frames):
+        raise ValueError(f"medial points for {len(medial)} frames, keypoints for {len(frames)}")
     grid = _Timeline.of(frames)
     at = grid.index(frames)
     points = np.full((grid.length, 18, 3), np.nan)
@@ -139,37 +152,74 @@ def track(frames: list[int], keypoints: np.ndarray, fps: float | None, params: T
     conf[at] = np.where(found, kp[..., 3], 0.0)
 
     relabelled = _relabel(points, conf, grid, params)
+    fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
+    if medial is not None:
+        on_grid: list[np.ndarray | None] = [None] * grid.length
+        for i, pts in zip(at, medial):
+            on_grid[i] = pts
+        poses = np.where(fit.posed[:, None, None], fit.keypoints[..., :3], np.nan)
+        fitted, moved = fit_to_medial_axis(poses, on_grid, fit.lengths, stature_of(fit.lengths))
+        points = np.where(moved[..., None], fitted, points)
+        conf = np.where(moved, np.maximum(conf, MEDIAL_CONFIDENCE), conf)
+        fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
+    return fit.tracked(frames, at, grid, relabelled)
+
+
+#: Confidence of an elbow or knee fitted to the medial axis, as evidence for the second track.
+MEDIAL_CONFIDENCE = 0.9
+
+
+@dataclass
+class _Fit:
+    """One tracking pass over the timeline."""
+
+    lengths: np.ndarray
+    keypoints: np.ndarray  # (T, K, 4) on the timeline
+    posed: np.ndarray  # (T,) whether the frame has a pose
+    states: list[str]
+    root: np.ndarray
+    rotations: np.ndarray
+
+    def tracked(self, frames: list[int], at: np.ndarray, grid: "_Timeline", relabelled: dict[int, str]) -> Tracked:
+        """The pass as the :class:`Tracked` of the frames asked for."""
+        posed_frames = np.flatnonzero(self.posed)
+        motion = Motion(
+            Skeleton(self.lengths), np.array([grid.frame(i) for i in posed_frames], dtype=int),
+            self.root, self.rotations, tuple(self.states[i] for i in posed_frames),
+        )  # fmt: skip
+        asked = set(at.tolist())
+        return Tracked(
+            frames=frames,
+            keypoints=self.keypoints[at],
+            motion=motion,
+            relabelled=relabelled,
+            filled=[grid.frame(i) for i in posed_frames if self.states[i] == "filled" and i in asked],
+            reinitialised=[grid.frame(i) for i in posed_frames if self.states[i] == "reinitialised"],
+            untracked=[grid.frame(i) for i in at if not self.posed[i]],
+        )
+
+
+def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, params: TrackingParams) -> _Fit:
+    """Bones, weak evidence, segments, smoothing, the poses held to the bones and their rotations."""
     try:
         lengths = sequence_lengths(points)
     except ValueError as exc:
         raise TrackingError(f"cannot track: {exc}") from None
     stature = stature_of(lengths)
-    lam = penalty_for_cutoff(params.cutoff_hz, (fps or DEFAULT_FPS) / grid.step)
+    lam = penalty_for_cutoff(params.cutoff_hz, fps / grid.step)
     evidence = conf * np.where(length_outliers(points, lengths, params.length_tolerance * stature), 0.1, 1.0)
-    segments, trust = _segments(points, evidence, lam, stature, fps or DEFAULT_FPS, grid.step, params)
+    segments, trust = _segments(points, evidence, lam, stature, fps, grid.step, params)
     with contextlib.suppress(ValueError):  # measured again on the evidence the first pass trusted, if it saw every bone
         lengths = sequence_lengths(points, trust)
     smoothed, weights, states = _fit_segments(points, evidence, segments, lam, stature * params.outlier_scale)
     posed = np.isfinite(smoothed).all(axis=(1, 2))
-    skeleton = Skeleton(lengths)
     root, rot = inverse_kinematics(hold_to_lengths(smoothed[posed], np.maximum(weights[posed], 0.05), lengths))
     out = np.full((grid.length, 18, 4), np.nan)
     out[..., 3] = 0.0
-    out[posed, :, :3] = joint_keypoints(forward_kinematics(skeleton, root, rot)[0])
+    out[posed, :, :3] = joint_keypoints(forward_kinematics(Skeleton(lengths), root, rot)[0])
     trusted = weights >= 0.5 * np.maximum(conf, 1e-12)
     out[posed, :, 3] = np.where(trusted & (conf > 0), conf, params.fitted_confidence)[posed]
-    posed_frames = np.flatnonzero(posed)
-    motion = Motion(skeleton, np.array([grid.frame(i) for i in posed_frames]), root, rot, tuple(states[i] for i in posed_frames))
-    asked = set(at.tolist())
-    return Tracked(
-        frames=frames,
-        keypoints=out[at],
-        motion=motion,
-        relabelled=relabelled,
-        filled=[grid.frame(i) for i in posed_frames if states[i] == "filled" and i in asked],
-        reinitialised=[grid.frame(i) for i in posed_frames if states[i] == "reinitialised"],
-        untracked=[grid.frame(i) for i in at if not posed[i]],
-    )
+    return _Fit(lengths, out, posed, states, root, rot)
 
 
 def _relabel(points: np.ndarray, conf: np.ndarray, grid: _Timeline, params: TrackingParams) -> dict[int, str]:
