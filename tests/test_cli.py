@@ -258,6 +258,16 @@ def test_run_tracks_unless_asked_not_to(capture, tmp_path, capsys, track):
     assert np.allclose(written, per_frame, atol=1e-6) != track  # tracking moves the keypoints onto one skeleton
 
 
+def test_a_single_frame_keeps_its_per_frame_keypoints(capture, tmp_path, capsys):
+    out = tmp_path / "res"
+    assert main(["run", str(capture), "-o", str(out), "--frames", "1", *GRID]) == EXIT_OK
+    assert "not tracked, keypoints are per frame: fewer than 3 frames" in capsys.readouterr().out
+    doc = json.loads((out / "keypoints3d.json").read_text())
+    assert np.array(doc["frames"][0]["keypoints3d"], dtype=float)[:, 3].min() > 0
+    assert np.allclose(np.array(doc["frames"][0]["keypoints3d"], dtype=float), np.array(_frame_records(out)[0]["keypoints"]), atol=1e-6)
+    assert not (out / "skeleton.json").exists()
+
+
 def test_no_track_removes_a_stale_skeleton(capture, tmp_path):
     out = tmp_path / "res"
     assert main(["run", str(capture), "-o", str(out), *GRID]) == EXIT_OK

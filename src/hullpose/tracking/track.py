@@ -32,6 +32,8 @@ from hullpose.tracking.smoothing import penalty_for_cutoff, robust_smooth
 
 #: Frame rate assumed for the smoothing when a capture does not say its own.
 DEFAULT_FPS = 30.0
+#: Fewer frames with keypoints than this are not a sequence: their per-frame keypoints stand.
+MIN_FRAMES = 3
 
 
 class TrackingError(HullposeError):
@@ -151,6 +153,8 @@ def track(
     points[at] = np.where(found[..., None], kp[..., :3], np.nan)
     conf[at] = np.where(found, kp[..., 3], 0.0)
 
+    if int(found.any(axis=1).sum()) < MIN_FRAMES:
+        raise TrackingError(f"fewer than {MIN_FRAMES} frames with keypoints: nothing to track")
     relabelled = _relabel(points, conf, grid, params)
     fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
     if medial is not None:
