@@ -32,6 +32,8 @@ from hullpose.tracking.smoothing import penalty_for_cutoff, robust_smooth
 
 #: Frame rate assumed for the smoothing when a capture does not say its own.
 DEFAULT_FPS = 30.0
+#: What a keypoint of a limb with a wrong bone length weighs, times its confidence.
+WEAK_EVIDENCE = 0.1
 #: Fewer frames with keypoints than this are not a sequence: their per-frame keypoints stand.
 MIN_FRAMES = 3
 
@@ -211,7 +213,7 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
         raise TrackingError(f"cannot track: {exc}") from None
     stature = stature_of(lengths)
     lam = penalty_for_cutoff(params.cutoff_hz, fps / grid.step)
-    evidence = conf * np.where(length_outliers(points, lengths, params.length_tolerance * stature), 0.1, 1.0)
+    evidence = conf * np.where(length_outliers(points, lengths, params.length_tolerance * stature), WEAK_EVIDENCE, 1.0)
     segments, trust = _segments(points, evidence, lam, stature, fps, grid.step, params)
     with contextlib.suppress(ValueError):  # measured again on the evidence the first pass trusted, if it saw every bone
         lengths = sequence_lengths(points, trust)
