@@ -261,7 +261,7 @@ def test_run_tracks_unless_asked_not_to(capture, tmp_path, capsys, track):
 def test_a_single_frame_keeps_its_per_frame_keypoints(capture, tmp_path, capsys):
     out = tmp_path / "res"
     assert main(["run", str(capture), "-o", str(out), "--frames", "1", *GRID]) == EXIT_OK
-    assert "not tracked, keypoints are per frame: fewer than 3 frames" in capsys.readouterr().out
+    assert "not tracked, keypoints are per frame: fewer than 2 frames" in capsys.readouterr().out
     doc = json.loads((out / "keypoints3d.json").read_text())
     assert np.array(doc["frames"][0]["keypoints3d"], dtype=float)[:, 3].min() > 0
     assert np.allclose(np.array(doc["frames"][0]["keypoints3d"], dtype=float), np.array(_frame_records(out)[0]["keypoints"]), atol=1e-6)

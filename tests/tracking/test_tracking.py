@@ -140,8 +140,11 @@ def test_too_little_evidence_is_a_tracking_error():
     kp = np.zeros((5, 18, 4))
     with pytest.raises(TrackingError):
         track(list(range(5)), kp, FPS)
-    with pytest.raises(TrackingError, match="fewer than 3 frames"):
-        track([0, 1], _observed(_walk(2), 0.01), FPS)
+    one = _observed(_walk(3), 0.01)
+    one[1:] = np.nan
+    one[1:, :, 3] = 0
+    with pytest.raises(TrackingError, match="fewer than 2 frames"):
+        track([0, 1, 2], one, FPS)
     with pytest.raises(ValueError):
         track([0, 2, 1], np.zeros((3, 18, 4)), FPS)
 

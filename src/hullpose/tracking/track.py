@@ -35,7 +35,7 @@ DEFAULT_FPS = 30.0
 #: What a keypoint of a limb with a wrong bone length weighs, times its confidence.
 WEAK_EVIDENCE = 0.1
 #: Fewer frames with keypoints than this are not a sequence: their per-frame keypoints stand.
-MIN_FRAMES = 3
+MIN_FRAMES = 2
 
 
 class TrackingError(HullposeError):
