@@ -9,7 +9,8 @@ import numpy as np
 
 from hullpose.synthetic.body import _SHANK, _THIGH, default_pose
 
-MOTIONS: tuple[str, ...] = ("stand", "walk", "raise_arms", "squat")
+MOTIONS: tuple[str, ...] = ("stand", "walk", "raise_arms", "squat", "spin")
+_SPIN_PERIOD = 2.0  # s per full turn of the ``spin`` motion
 
 _WALK_PERIOD = 1.1  # s per gait cycle (two steps)
 _WALK_HIP = (6.0, 19.0)  # hip flexion mean and amplitude, degrees
@@ -48,7 +49,8 @@ def motion_pose(
     motion : {"stand", "walk", "raise_arms", "squat"}
         ``stand`` is static; ``walk`` walks along the heading at :func:`walk_speed` with alternating legs and
         opposite arm swing (cycle 1.1 s); ``raise_arms`` raises both arms sideways overhead and back (3 s);
-        ``squat`` squats to thighs horizontal and back with the feet flat and fixed on the floor (3 s).
+        ``squat`` squats to thighs horizontal and back with the feet flat and fixed on the floor (3 s);
+        ``spin`` steps in place while turning a full circle counter-clockwise every 2 s, arms held out.
     frame : int
         Frame index; the time is ``frame / fps`` seconds.
     fps : float
@@ -86,6 +88,8 @@ def motion_pose(
         _raise_arms(pose, t)
     elif motion == "squat":
         _squat(pose, t)
+    elif motion == "spin":
+        _spin(pose, t, height)
     pose["root"] = (x, y, None)
     return pose
 
@@ -109,6 +113,15 @@ def _walk(pose: dict, t: float, height: float, yaw: float) -> tuple[float, float
         pose[f"{other}_shoulder_flexion"] = 18.0 * c
         pose[f"{other}_elbow_flexion"] = 20.0 + 10.0 * c
     return dist * heading[0], dist * heading[1]
+
+
+def _spin(pose: dict, t: float, height: float) -> None:
+    """Gait steps without going anywhere, the heading turning 360 degrees every ``_SPIN_PERIOD``."""
+    _walk(pose, t, height, 0.0)
+    pose["root_yaw"] += 360.0 * t / _SPIN_PERIOD
+    pose["spine_lean"] = 0.0
+    for side in ("left", "right"):
+        pose[f"{side}_shoulder_abduction"] = 40.0
 
 
 def _raise_arms(pose: dict, t: float) -> None:
