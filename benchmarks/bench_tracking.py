@@ -7,6 +7,10 @@ acceleration error and the spread of the limb bones' lengths; then the time trac
 against the per-frame pipeline's. Prints markdown tables.
 
     python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6]
+    python benchmarks/bench_tracking.py --synthetic [--frames 40]
+
+``--synthetic`` measures the same on the package's own capsule body instead (no shared data needed):
+every built-in motion, a full turn among them, on rings of 12, 8, 6 and 4 cameras (480x360 px masks).
 """
 
 from __future__ import annotations
@@ -14,11 +18,13 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from hullpose import synthetic
 from hullpose.cli import known_fps
 from hullpose.evaluation import Evaluation, evaluate_arrays
 from hullpose.io.capture import open_capture
@@ -29,9 +35,13 @@ from hullpose.tracking import TrackingParams, track
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
-def _per_frame(name: str) -> tuple[list[int], np.ndarray, list, float, float | None, int]:
+#: Camera rings of the ``--synthetic`` runs.
+RINGS = (12, 8, 6, 4)
+
+
+def _per_frame(root: Path) -> tuple[list[int], np.ndarray, list, float, float | None, int]:
     """Frames, per-frame keypoints (F, 18, 4), medial points, median pipeline ms per frame, fps and cameras."""
-    cap = open_capture(SHARED / name)
+    cap = open_capture(root)
     rec = Reconstructor(cap, PipelineOptions())
     rec.keypoints(cap.frames[0])  # warm-up: numba's caches are not part of a frame's time
     results = [rec.keypoints(f) for f in cap.frames]
@@ -52,16 +62,32 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--captures", default="", help="comma-separated capture names (default: all with ground truth)")
     ap.add_argument("--smoothing-hz", type=float, default=TrackingParams.cutoff_hz)
+    ap.add_argument("--synthetic", action="store_true", help="the package's synthetic captures instead of the shared ones")
+    ap.add_argument("--frames", type=int, default=40, help="frames of each synthetic capture (default 40)")
     args = ap.parse_args(argv)
-    if not SHARED.is_dir():
+    if not args.synthetic and not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
         return 0
-    names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / "gt" / "keypoints3d.json").is_file())
     params = TrackingParams(cutoff_hz=args.smoothing_hz)
+    if args.synthetic:
+        with tempfile.TemporaryDirectory() as tmp:
+            captures = {}
+            for motion in synthetic.MOTIONS:
+                for cameras in RINGS:
+                    root = Path(tmp) / f"{motion}_{cameras}"
+                    synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=cameras, size=(480, 360), rgb=False)
+                    captures[f"{motion}, {cameras}"] = root
+            return _report(captures, params)
+    names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / "gt" / "keypoints3d.json").is_file())
+    return _report({name: SHARED / name for name in names}, params)
+
+
+def _report(captures: dict[str, Path], params: TrackingParams) -> int:
+    """Run, track and evaluate each capture; print the tables."""
     rows, speed = [], []
-    for name in names:
-        frames, kp, medial, pipeline_ms, fps, cameras = _per_frame(name)
-        gf, gk, _ = read_keypoints(SHARED / name / "gt" / "keypoints3d.json")
+    for name, root in captures.items():
+        frames, kp, medial, pipeline_ms, fps, cameras = _per_frame(root)
+        gf, gk, _ = read_keypoints(root / "gt" / "keypoints3d.json")
         gi = {f: i for i, f in enumerate(gf)}
         gt = gk[[gi[f] for f in frames]]
         t0 = time.perf_counter()
