@@ -317,7 +317,8 @@ def build_parser() -> argparse.ArgumentParser:
         "eval", "compare a result with ground truth: MPJPE, PCK, presence, side swaps",
         "Evaluate OUT/keypoints3d.json (or any keypoints3d.json) against a ground-truth file on their common frames: "
         "MPJPE (mm, over the keypoints found), PCK@50 and @100 mm and presence (missing keypoints count as wrong), "
-        "the share of frames with left/right swapped, and the error of each keypoint.",
+        "the share of frames with left/right swapped, the acceleration error (mm/frame², jitter), the share of frames "
+        "over 100 mm, the spread of the limb bones' lengths (0 for a tracked result), and the error of each keypoint.",
     )  # fmt: skip
     e.add_argument("result", type=Path, metavar="RESULT", help="a result folder (holding keypoints3d.json) or file")
     e.add_argument("ground_truth", type=Path, metavar="GT", help="a capture folder (gt/keypoints3d.json inside) or a ground-truth file")
