@@ -35,6 +35,7 @@ from rich.table import Table, box
 from rich.text import Text
 
 import hullpose
+from hullpose.cluster import DEFAULT_BATCH_FRAMES
 from hullpose.io.capture import Capture, open_capture
 from hullpose.errors import HullposeError, ReconstructionError
 from hullpose.evaluation import evaluate_files, keypoint_errors
@@ -173,7 +174,7 @@ def _terminal_width() -> int:
 
 def _add_capture_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("capture")
-    g.add_argument("capture", type=Path, metavar="CAPTURE", help="capture folder (calibration + mask/, images/ or videos/)")
+    g.add_argument("capture", metavar="CAPTURE", help="capture folder (calibration + mask/, images/ or videos/): a path or a file:// URL")
     g.add_argument("--up", choices=UP_AXES, default=OPEN_DEFAULTS["up"], help="world up axis (default: %(default)s)")
     g.add_argument("--units", default=OPEN_DEFAULTS["units"], help="world units of the calibration, written to the results (default: %(default)s)")
 
@@ -212,6 +213,20 @@ def _add_quiet_option(p: argparse.ArgumentParser) -> None:
         "-q", "--quiet", action="store_true",
         help="print only errors (on stderr, including a count of failed frames) and the final line "
         "naming the files written: no progress bar, per-frame status or summary table (default: off)",
+    )  # fmt: skip
+
+
+def _add_cluster_options(p: argparse.ArgumentParser) -> None:
+    """``--scheduler`` and ``--batch-frames``: frames on an existing Dask cluster."""
+    g = p.add_argument_group("cluster")
+    g.add_argument(
+        "--scheduler", metavar="ADDRESS", default=None,
+        help="send the frames to the workers of this Dask scheduler, e.g. tcp://HOST:8786; they open CAPTURE "
+        "themselves, so it must be the same path or URL on every machine (default: no cluster)",
+    )  # fmt: skip
+    g.add_argument(
+        "--batch-frames", type=_positive_int, default=DEFAULT_BATCH_FRAMES, metavar="N",
+        help="with --scheduler: consecutive frames per task (default: %(default)s)",
     )  # fmt: skip
 
 
@@ -273,6 +288,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="keep the frames OUT/log.jsonl already holds (e.g. of a killed run) and reconstruct only the others; "
         "refused if they were made from another capture or with other options (default: start over)",
     )  # fmt: skip
+    _add_cluster_options(r)
     _add_hull_options(r, thinning=True)
     _add_quiet_option(r)
 
@@ -447,8 +463,10 @@ def _reconstruct(
     workers: int | None = None,
     resume: bool = False,
     tracking: TrackingParams | None = TrackingParams(),
+    cluster: dict | None = None,
 ) -> CaptureRun:
-    """Run the capture with a progress bar; ``tracking`` None: per frame only (said once)."""
+    """Run the capture with a progress bar; ``tracking`` None: per frame only (said once); ``cluster``:
+    ``run_capture``'s ``scheduler`` and ``batch_frames`` arguments."""
     if tracking is None:
         console.print(PER_FRAME_NOTE, highlight=False)
     with _progress(console) as progress:
@@ -459,7 +477,7 @@ def _reconstruct(
 
         return run_capture(
             cap, out, frames=frames, options=options, on_frame=on_frame, workers=workers, resume=resume,
-            track=tracking is not None, tracking=tracking or TrackingParams(),
+            track=tracking is not None, tracking=tracking or TrackingParams(), **(cluster or {}),
         )  # fmt: skip
 
 
@@ -564,8 +582,11 @@ def cmd_run(args, console: Console, err: Console) -> int:
     frames = parse_frames(args.frames, cap.frames)
     cap.fps = args.fps or known_fps(cap)[0]
     talk = _chatter(console, args.quiet)
+    if args.scheduler is not None and args.workers is not None:
+        raise HullposeError("--workers and --scheduler exclude each other: the cluster's workers run the frames")
+    cluster = {"scheduler": args.scheduler, "batch_frames": args.batch_frames} if args.scheduler else None
     tracking = None if args.no_track else _tracking_params(args)
-    run = _reconstruct(cap, args.out, frames, options, talk, args.workers, args.resume, tracking)
+    run = _reconstruct(cap, args.out, frames, options, talk, args.workers, args.resume, tracking, cluster)
     summarize(run.results, talk)
     summarize_tracking(run, talk)
     if args.quiet:

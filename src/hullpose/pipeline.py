@@ -2,9 +2,9 @@
 
 silhouettes → bounding box and visual hull → 3D thinning → skeleton graph → 18-keypoint registration,
 and the exports. :class:`Reconstructor` runs the stages for one frame and times each; :func:`run_capture`
-streams a capture through it (or through one per worker process), logging every frame to ``log.jsonl``
-(its keypoints too, so a killed run can be resumed from it), then tracks the gathered per-frame keypoints
-(:mod:`hullpose.tracking`) into one skeleton.
+streams a capture through it (or through one per worker process, or a Dask cluster's workers), logging
+every frame to ``log.jsonl`` (its keypoints too, so a killed run can be resumed from it), then tracks the
+gathered per-frame keypoints (:mod:`hullpose.tracking`) into one skeleton.
 """
 
 from __future__ import annotations
@@ -433,6 +433,8 @@ def run_capture(
     resume: bool = False,
     track: bool = True,
     tracking: TrackingParams = TrackingParams(),
+    scheduler: str | None = None,
+    batch_frames: int | None = None,
 ) -> CaptureRun:
     """Reconstruct frames of a capture into ``out_dir``: ``keypoints3d.json``, ``skeleton.json`` and ``log.jsonl``.
 
@@ -454,6 +456,12 @@ def run_capture(
     only the others and append their records; the keypoints file is then the one an uninterrupted run
     writes. Raises :class:`~hullpose.errors.ResumeError` if the log was made from another capture or with
     other options. Without ``resume`` an existing log is overwritten.
+
+    ``scheduler``: the address of a Dask scheduler (``tcp://HOST:8786``) whose workers reconstruct the
+    frames instead, ``batch_frames`` consecutive frames a task (default
+    :data:`hullpose.cluster.DEFAULT_BATCH_FRAMES`); they open the capture from ``capture.root``, which must
+    be the same folder on every machine, and need this hullpose version. Excludes ``workers`` > 1. The
+    results are gathered here, in frame order, and tracked here, as in a local run.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -463,9 +471,11 @@ def run_capture(
     kept = _resume_log(log_path, run, frames) if resume else None
     done = kept or {}
     todo = [f for f in frames if f not in done]
+    if scheduler is not None and workers not in (1, None):
+        raise ValueError(f"workers={workers} and a scheduler exclude each other: the cluster's workers run the frames")
     workers = _worker_count(workers, len(todo))
     rec = Reconstructor(capture, options)  # checks the silhouette source here, before any process starts
-    stream = _frames_here(rec, todo) if workers == 1 else _frames_in_processes(capture, todo, options, workers)
+    stream = _frame_stream(rec, todo, workers, scheduler, batch_frames)
     results: list[FrameResult] = []
     with open(log_path, "w" if kept is None else "a") as log, contextlib.closing(stream):  # closing: stops the workers early on an error
         if kept is None:
@@ -497,6 +507,17 @@ def _track(results: list[FrameResult], capture: Capture, params: TrackingParams)
         return track_sequence([r.frame for r in results], _per_frame_keypoints(results), capture.fps, params, medial=medial), ""
     except TrackingError as exc:
         return None, f"not tracked, keypoints are per frame: {exc}"
+
+
+def _frame_stream(rec: Reconstructor, frames: list[int], workers: int, scheduler: str | None, batch_frames: int | None) -> Iterator[FrameResult]:
+    """The frames' results in frame order: from a Dask cluster, worker processes, or this process."""
+    if scheduler is not None and frames:
+        from hullpose.cluster import DEFAULT_BATCH_FRAMES, frames_on_cluster
+
+        return frames_on_cluster(rec.capture, frames, rec.options, scheduler, batch_frames or DEFAULT_BATCH_FRAMES)
+    if workers == 1:
+        return _frames_here(rec, frames)
+    return _frames_in_processes(rec.capture, frames, rec.options, workers)
 
 
 def _worker_count(workers: int | None, n_frames: int) -> int:

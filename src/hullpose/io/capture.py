@@ -25,6 +25,7 @@ import numpy as np
 
 from hullpose.io.calibration import load_calibration
 from hullpose.io.cameras import CameraGroup
+from hullpose.io.location import local_path
 from hullpose.errors import CaptureError
 
 MASK_SUFFIXES = (".png", ".pbm", ".pgm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -281,13 +282,13 @@ def _ranges(values: list[int]) -> str:
 
 
 def open_capture(root: Path | str, *, up: str = "+z", units: str = "m", strict_frames: bool = False) -> Capture:
-    """Open a capture folder: read its calibration and index its per-camera files.
+    """Open a capture folder (a path or a ``file://`` URL): read its calibration and index its per-camera files.
 
     Every calibrated camera must have masks, images or a video; image sizes are checked against the
     calibration on the first frame. With ``strict_frames`` unequal frame sets are an error, otherwise
     only frames common to all cameras are used (and :meth:`Capture.frame_report` says what is missing).
     """
-    root = Path(root)
+    root = local_path(root)  # a path, or a URL naming a local folder (file://)
     if not root.is_dir():
         raise CaptureError(f"{root}: not a folder")
     fmt, group = load_calibration(root, up=up, units=units)
