@@ -202,6 +202,41 @@ def test_batches_in_flight_are_bounded_and_come_back_in_order(monkeypatch):
     assert early._client.in_flight == 0 and early._client.closed
 
 
+class _VersionsClient:
+    def __init__(self, versions: dict):
+        self.versions = versions
+
+    def get_versions(self, packages):
+        return {"workers": {w: {"packages": {"hullpose": v}} for w, v in self.versions.items()}}
+
+
+def test_workers_need_this_hullpose_version():
+    import hullpose
+
+    cluster.check_versions(_VersionsClient({"tcp://a:1": hullpose.__version__}), "tcp://s:1")
+    with pytest.raises(HullposeError, match=r"need hullpose .*tcp://b:1: 0\.0\.1.*tcp://c:1: not installed"):
+        cluster.check_versions(_VersionsClient({"tcp://a:1": hullpose.__version__, "tcp://b:1": "0.0.1", "tcp://c:1": None}), "tcp://s:1")
+
+
+def test_scheduler_without_workers_is_one_clear_error(tmp_path):
+    if not DASK.exists():
+        pytest.skip(f"{DASK} not found (dask[distributed] is not installed here)")
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    cmd = [str(DASK), "scheduler", "--host", "127.0.0.1", "--port", address.rsplit(":", 1)[1], "--no-dashboard"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while time.monotonic() < deadline:  # wait until it listens
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", int(address.rsplit(":", 1)[1]))) == 0:
+                    break
+            time.sleep(0.2)
+        with pytest.raises(HullposeError, match=f"the Dask scheduler at {address} has no workers"):
+            cluster.connect(address, timeout=1.0)
+    finally:
+        _stop([proc])
+
+
 def test_batches():
     assert cluster.batches(list(range(7)), 3) == [[0, 1, 2], [3, 4, 5], [6]]
     assert cluster.batches([], 4) == []

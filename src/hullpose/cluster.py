@@ -20,7 +20,8 @@ if TYPE_CHECKING:
     from hullpose.io.capture import Capture
     from hullpose.pipeline import FrameResult, PipelineOptions, Reconstructor
 
-#: Consecutive frames one task reconstructs (a task costs the scheduler ~1 ms; a frame 50-100 ms).
+#: Consecutive frames one task reconstructs: a video is then read forwards, and a task's scheduling and
+#: transfer are spread over several frames.
 DEFAULT_BATCH_FRAMES = 8
 #: Batches in flight per worker thread: one running, one queued so the worker never waits for the client.
 BATCHES_PER_THREAD = 2
