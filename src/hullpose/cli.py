@@ -70,9 +70,11 @@ DEMO_CAPTURE = {"motion": "walk", "frames": 20, "cameras": 8, "size": (640, 480)
 EPILOG = f"""\
 exit codes:
   {EXIT_OK}    success (every frame reconstructed, possibly with some keypoints missing)
-  {EXIT_FRAMES_FAILED}    some frames failed (see log.jsonl for the reason of each), or the frame asked
-       of 'hull' / 'skeleton' cannot be reconstructed (e.g. an empty hull)
-  {EXIT_USAGE}    bad usage or bad input: wrong option, unreadable capture or calibration
+  {EXIT_FRAMES_FAILED}    some frames failed (a corrupt image, a truncated video, an empty silhouette, no
+       keypoint found): the run went on, log.jsonl has the stage and reason of each; or the
+       frame asked of 'hull' / 'skeleton' cannot be reconstructed (e.g. an empty hull)
+  {EXIT_USAGE}    the run cannot start: wrong option, no capture folder, no calibration or cameras,
+       an output folder that cannot be written, a Dask scheduler that cannot be reached
   {EXIT_INTERRUPTED}  interrupted (Ctrl-C)
 
 Errors are printed on one line as 'hullpose: error: <message>'; --debug shows the traceback.

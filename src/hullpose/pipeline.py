@@ -13,6 +13,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -256,7 +257,9 @@ class Reconstructor:
         return volume.with_occupancy(t.skeleton, kind="skeleton", listed=t)
 
     def keypoints(self, frame: int) -> FrameResult:
-        """Run every stage on one frame; never raises for a bad frame, the result says what went wrong."""
+        """Run every stage on one frame; never raises for a bad frame (an unreadable file, an empty
+        silhouette, a registration that finds no keypoint, or an unexpected error in a stage): the result
+        is then ``failed``, with the stage and the reason."""
         res = FrameResult(frame, "failed")
         stage = "silhouettes"
         try:
@@ -280,15 +283,25 @@ class Reconstructor:
             t = time.perf_counter()
             reg = register(skel, hull, up=self.capture.cameras.up_vector, listed=skel.meta.get("listed"))
             res.timings["registration"] = time.perf_counter() - t
-            res.keypoints = reg.keypoints
             res.notes += reg.notes
-            res.status = "ok" if np.all(reg.keypoints[:, 3] > 0) else "partial"
-            res.reason = reg.reason
-            res.stage = "done"
+            _registered(res, reg.keypoints, reg.reason)
         except HullposeError as exc:
             res.stage, res.reason = stage, str(exc)
+        except Exception as exc:  # noqa: BLE001 -- one odd frame must not end a long run; the log keeps why
+            res.stage, res.reason = stage, f"unexpected {type(exc).__name__}: {exc}"
         res.timings["total"] = sum(v for k, v in res.timings.items() if k != "total")
         return res
+
+
+def _registered(res: FrameResult, keypoints: np.ndarray, reason: str) -> None:
+    """Fill ``res`` from a registration: ``ok`` (every keypoint), ``partial`` (some), or ``failed`` at the
+    registration stage when it found none (keypoints None, as for a frame failed earlier)."""
+    found = keypoints[:, 3] > 0
+    res.reason = reason
+    if not found.any():
+        res.status, res.stage, res.keypoints = "failed", "registration", None
+        return
+    res.status, res.stage, res.keypoints = ("ok" if found.all() else "partial"), "done", keypoints
 
 
 def carve_frame(capture_path: str | Path, frame: int, grid_height: int = DEFAULT_GRID_HEIGHT, **options) -> Volume:
@@ -463,8 +476,7 @@ def run_capture(
     be the same folder on every machine, and need this hullpose version. Excludes ``workers`` > 1. The
     results are gathered here, in frame order, and tracked here, as in a local run.
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = _output_folder(out_dir)
     frames = list(capture.frames if frames is None else frames)
     log_path = out_dir / "log.jsonl"
     run = run_header(capture, options)
@@ -507,6 +519,19 @@ def _track(results: list[FrameResult], capture: Capture, params: TrackingParams)
         return track_sequence([r.frame for r in results], _per_frame_keypoints(results), capture.fps, params, medial=medial), ""
     except TrackingError as exc:
         return None, f"not tracked, keypoints are per frame: {exc}"
+
+
+def _output_folder(out_dir: Path) -> Path:
+    """``out_dir``, created if missing; a :class:`HullposeError` naming it if it cannot be written
+    (checked by writing a probe file, before any frame is made)."""
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out_dir, prefix=".hullpose-probe-"):
+            pass
+    except OSError as exc:
+        raise HullposeError(f"{out_dir}: cannot write the output folder ({exc.strerror or exc})") from None
+    return out_dir
 
 
 def _frame_stream(rec: Reconstructor, frames: list[int], workers: int, scheduler: str | None, batch_frames: int | None) -> Iterator[FrameResult]:
