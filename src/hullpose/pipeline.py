@@ -28,7 +28,7 @@ from hullpose.skeleton.medial import medial_points
 from hullpose.skeleton.thinning import thin_listed
 from hullpose.io.capture import Capture, open_capture
 from hullpose.hull.carving import visual_hull
-from hullpose.errors import CaptureError, HullposeError
+from hullpose.errors import CaptureError, HullposeError, ResumeError
 from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
 from hullpose.io.runlog import (
     TRACKING_KEY,
@@ -425,7 +425,19 @@ def _resume_log(path: Path, run: dict, frames: list[int]) -> dict[int, FrameResu
     with open(path, "r+b") as f:
         f.truncate(end)
     wanted = set(frames)
-    return {r["frame"]: FrameResult.from_record(r) for r in records if r["frame"] in wanted}
+    return {r["frame"]: _logged_result(path, r) for r in records if r["frame"] in wanted}
+
+
+def _logged_result(path: Path, record: dict) -> FrameResult:
+    """The result of one ``log.jsonl`` record, or a :class:`ResumeError` naming the log and the frame if
+    the record is damaged (a missing field, keypoints that are not 18 rows of 4 numbers)."""
+    try:
+        res = FrameResult.from_record(record)
+        if not isinstance(res.status, str) or (res.keypoints is not None and res.keypoints.shape != (18, 4)):
+            raise ValueError
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise ResumeError(f"cannot resume from {path}: the record of frame {record['frame']} is damaged; run without --resume") from None
+    return res
 
 
 def _merged(frames: list[int], done: dict[int, FrameResult], stream: Iterator[FrameResult]) -> Iterator[tuple[FrameResult, bool]]:

@@ -1,4 +1,5 @@
-"""Fuzz the loaders: damaged or random calibration files, images, masks, videos and keypoints3d.json.
+"""Fuzz the loaders: damaged or random calibration files, images, masks, videos, clean plates, keypoints3d.json,
+log.jsonl (read back by --resume) and voxel volumes (.npz).
 
 The only acceptable outcomes are a successful read or a :class:`~hullpose.errors.HullposeError` (the documented
 subclass for the loader); any other exception (numpy, cv2, KeyError, TypeError, ...) fails the test.
@@ -20,10 +21,13 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from hullpose.errors import CalibrationError, CaptureError, HullposeError
+from hullpose.errors import CalibrationError, CaptureError, HullposeError, ResumeError
+from hullpose.hull.volume import Volume
 from hullpose.io import calibration as cal
 from hullpose.io.capture import open_capture, read_image
 from hullpose.io.keypoints import KEYPOINT_NAMES, read_keypoints, write_keypoints
+from hullpose.io.runlog import read_log
+from hullpose.pipeline import PipelineOptions, _logged_result, run_capture
 from hullpose.synthetic import ring_cameras, write_capture
 
 #: Few examples so the file stays fast; HULLPOSE_FUZZ_EXAMPLES=1000 for a longer, random hunt. The short
@@ -404,3 +408,99 @@ def test_opencv_matrix_without_cols_is_a_calibration_error(tmp_path, suffix):
     path.write_bytes(valid.replace(b"cols:", b"\x93ols:", 1))
     with pytest.raises(CalibrationError, match="opencv-matrix"):
         cal.read_opencv_camera(path)
+
+
+# --- clean plates ------------------------------------------------------------------------------------------------
+@FUZZ
+@given(video=st.booleans(), content=contents())
+@example(video=False, content=("mutate", [("truncate", 0.3)]))
+@example(video=True, content=("mutate", [("truncate", 0.5)]))
+def test_fuzz_clean_plates(capture_dir, video, content):
+    """A damaged clean plate (an image, or a video of the empty scene): a CaptureError when it is read."""
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp) / "cap"
+        shutil.copytree(capture_dir, root)
+        plate = next((root / "background").glob("02.*"))
+        if video:
+            plate.unlink()
+            plate = root / "background" / "02.avi"
+            _write_video(plate, "MJPG")
+        plate.write_bytes(apply(plate.read_bytes(), content))
+        cap = expect_documented(lambda: open_capture(root), CaptureError)
+        if cap is None:
+            return
+        img = expect_documented(lambda: cap.read_background(1), CaptureError)
+        assert img is None or (img.dtype == np.uint8 and img.shape == (48, 64, 3))
+        cap.close()
+
+
+# --- log.jsonl, read back by --resume ------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def run_log(tmp_path_factory, capture_dir) -> bytes:
+    """The log.jsonl of a real 2-frame run of the fuzzing capture."""
+    out = tmp_path_factory.mktemp("fuzz_log")
+    run_capture(open_capture(capture_dir), out, options=PipelineOptions(grid_height=32))
+    return (out / "log.jsonl").read_bytes()
+
+
+@FUZZ
+@given(content=contents())
+@example(content=("raw", b"\xff\xfe\n"))  # not UTF-8: was a UnicodeDecodeError
+@example(content=("raw", b'{"run": {}}\n{"frame": 0}\n'))  # a record without its fields: was a KeyError
+@example(content=("raw", b'{"run": {}}\n{"frame": 0, "status": "ok", "keypoints": [[1, 2]]}\n'))
+def test_fuzz_run_log(run_log, content):
+    """A damaged log.jsonl: read_log and the resumed records give results or a ResumeError naming the file."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "log.jsonl"
+        path.write_bytes(apply(run_log, content))
+        out = expect_documented(lambda: read_log(path), ResumeError)
+        if out is None:
+            return
+        header, records, end = out
+        assert header is None or isinstance(header, dict)
+        assert 0 <= end <= path.stat().st_size
+        for record in records:
+            res = expect_documented(lambda: _logged_result(path, record), ResumeError)
+            assert res is None or res.keypoints is None or res.keypoints.shape == (18, 4)
+
+
+def test_valid_run_log_reads(run_log, tmp_path):
+    path = tmp_path / "log.jsonl"
+    path.write_bytes(run_log)
+    header, records, end = read_log(path)
+    assert header["options"]["grid_height"] == 32 and end == len(run_log)
+    assert [_logged_result(path, r).frame for r in records] == [0, 1]
+
+
+# --- voxel volumes (.npz of hullpose hull / skeleton) --------------------------------------------------------------
+def _valid_volume() -> bytes:
+    occ = np.zeros((5, 6, 7), bool)
+    occ[1:4, 2:5, 3:6] = True
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "v.npz"
+        Volume(occ, [0.1, -0.2, 0.0], 0.01).save(path)
+        return path.read_bytes()
+
+
+VALID_VOLUME = _valid_volume()
+
+
+@FUZZ
+@given(content=contents())
+@example(content=("mutate", [("truncate", 0.5)]))
+@example(content=("mutate", [("flip", 0.5, 1)]))  # a corrupt deflate stream: was a zlib.error
+@example(content=("mutate", [("flip", 0.84375, 1)]))  # an unknown compression method: was a NotImplementedError
+@example(content=("mutate", [("flip", 0.8385528652821672, 64)]))  # zip version 10.9: was a NotImplementedError
+def test_fuzz_volume_npz(content):
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "v.npz"
+        path.write_bytes(apply(VALID_VOLUME, content))
+        vol = expect_documented(lambda: Volume.load(path))
+        assert vol is None or vol.occupancy.ndim == 3
+
+
+def test_valid_volume_reads(tmp_path):
+    path = tmp_path / "v.npz"
+    path.write_bytes(VALID_VOLUME)
+    vol = Volume.load(path)
+    assert vol.shape == (5, 6, 7) and vol.count == 27 and vol.voxel_size == 0.01

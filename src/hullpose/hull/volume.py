@@ -10,6 +10,9 @@ The grid's axes are the world's axes: ``occupancy[i, j, k]`` is the voxel centre
 
 from __future__ import annotations
 
+import struct
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,10 +21,16 @@ from scipy.optimize import linprog
 from scipy.spatial import HalfspaceIntersection, QhullError
 
 from hullpose.io.cameras import CameraGroup
-from hullpose.errors import ReconstructionError
+from hullpose.errors import HullposeError, ReconstructionError
 from hullpose.hull.silhouettes import Rect, bounding_rect
 
 DEFAULT_GRID_HEIGHT = 256
+
+
+#: What numpy's and zipfile's readers raise on a damaged .npz (a bad zip directory, a corrupt deflate stream,
+#: an unknown compression method or zip version, a short read).
+_DAMAGED_NPZ = (OSError, ValueError, KeyError, TypeError, EOFError, OverflowError, NotImplementedError,
+                RuntimeError, struct.error, zipfile.BadZipFile, zlib.error)  # fmt: skip
 
 
 @dataclass
@@ -103,10 +112,19 @@ class Volume:
 
     @classmethod
     def load(cls, path: Path) -> "Volume":
-        with np.load(path) as z:
-            shape = tuple(int(v) for v in z["shape"])
-            occ = np.unpackbits(z["occupancy"])[: int(np.prod(shape))].reshape(shape).astype(bool)
-            return cls(occ, z["origin"], float(z["voxel_size"]))
+        """The volume :meth:`save` wrote; a :class:`HullposeError` naming the file if it is not one (a
+        missing file stays a ``FileNotFoundError``)."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                shape = tuple(int(v) for v in z["shape"])
+                if len(shape) != 3 or min(shape) < 1:
+                    raise ValueError(f"shape {shape}")
+                occ = np.unpackbits(z["occupancy"])[: int(np.prod(shape))].reshape(shape).astype(bool)
+                return cls(occ, np.asarray(z["origin"], float).reshape(3), float(z["voxel_size"]))
+        except FileNotFoundError:
+            raise
+        except _DAMAGED_NPZ as exc:
+            raise HullposeError(f"{path}: not a hullpose voxel volume (.npz): {_one_line(exc)}") from None
 
     def surface_mesh(self) -> tuple[np.ndarray, np.ndarray]:
         """Marching-cubes surface of the occupied voxels: vertices (V, 3) in world units and faces (F, 3)."""
@@ -257,3 +275,8 @@ def grid_for_box(lo: np.ndarray, hi: np.ndarray, grid_height: int = DEFAULT_GRID
     centre = (lo + hi) / 2
     origin = centre - voxel * (np.array(shape) - 1) / 2
     return origin, voxel, shape  # type: ignore[return-value]
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception's message on one line (or its type's name if it has none)."""
+    return " ".join(str(exc).split()) or type(exc).__name__

@@ -57,7 +57,10 @@ def read_log(path: Path) -> tuple[dict | None, list[dict], int]:
     comes after the frames: both are left out)."""
     data = Path(path).read_bytes()
     end = data.rfind(b"\n") + 1
-    lines = data[:end].decode("utf-8").splitlines()
+    try:
+        lines = data[:end].decode("utf-8").splitlines()
+    except UnicodeDecodeError as exc:
+        raise ResumeError(f"cannot resume from {path}: byte {exc.start} is not UTF-8 text") from None
     parsed = []
     for n, line in enumerate(lines, 1):
         try:
