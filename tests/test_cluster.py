@@ -136,6 +136,15 @@ def test_resume_on_the_cluster(capture, local, scheduler, tmp_path):
     assert _records(out)[:5] == _records(local)[:5] and len(_records(out)) == FRAMES + 1
 
 
+def test_workers_that_cannot_see_the_capture_stop_the_run_with_one_line(capture, scheduler, tmp_path):
+    """The workers open capture.root themselves: a path only this machine has is a CaptureError naming
+    the worker and the path (here the path is changed after opening, as if the folder were not shared)."""
+    cap = open_capture(capture)
+    cap.root = tmp_path / "not-shared"
+    with pytest.raises(CaptureError, match=r"on worker tcp://127\.0\.0\.1:\d+: .*not-shared: not a folder"):
+        run_capture(cap, tmp_path / "out", scheduler=scheduler)
+
+
 def test_unreachable_scheduler_is_one_clear_error(capture, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1.0)
     address = f"tcp://127.0.0.1:{_free_port()}"  # nothing listens there

@@ -150,14 +150,27 @@ def _reconstructor(root: str, up: str, units: str, options: "PipelineOptions", c
 
     key = (root, up, units, options)
     if getattr(_local, "key", None) != key:
-        cap = open_capture(root, up=up, units=units)
+        try:
+            cap = open_capture(root, up=up, units=units)
+        except HullposeError as exc:  # the capture is not at that path on this machine
+            raise CaptureError(f"on {_worker_name()}: {exc}") from None
         seen = [c.name for c in cap.cameras]
         if seen != cameras:
-            raise CaptureError(f"{root} on worker: cameras {seen}, but the client's capture has {cameras}")
+            raise CaptureError(f"{root} on {_worker_name()}: cameras {seen}, but the client's capture has {cameras}")
         if getattr(_local, "rec", None) is not None:
             _local.rec.capture.close()  # the previous run's video readers
         _local.key, _local.rec = key, Reconstructor(cap, options)
     return _local.rec
+
+
+def _worker_name() -> str:
+    """``worker tcp://HOST:PORT`` inside a Dask worker, else ``worker``."""
+    try:
+        from distributed import get_worker
+
+        return f"worker {get_worker().address}"
+    except (ImportError, ValueError):
+        return "worker"
 
 
 def _first_line(exc: BaseException) -> str:
