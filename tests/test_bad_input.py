@@ -23,6 +23,7 @@ import pytest
 from hullpose import synthetic as syn
 from hullpose.cli import EXIT_FRAMES_FAILED, EXIT_OK, EXIT_USAGE, main
 from hullpose.io.capture import open_capture
+from hullpose.pipeline import PipelineOptions, Reconstructor
 
 FRAMES = 6
 BAD = 3  # the damaged frame (not the first: open_capture reads frame 0 to check image sizes)
@@ -91,6 +92,18 @@ def test_corrupt_rgb_frame(cap, tmp_path, capsys):
     assert rc == EXIT_FRAMES_FAILED
     _assert_failed(tmp_path / "out", printed, records, {BAD: "silhouettes"})
     assert str(bad) in records[BAD]["reason"]
+
+
+def test_corrupt_frame_among_the_adaptive_models_samples(cap):
+    """The adaptive background model learns from frames spread over the capture (here all 6): a corrupt
+    one is left out of the learning, so only that frame fails, not every frame after the first."""
+    bad = cap / "images" / "04" / f"{BAD:06d}.jpg"
+    bad.write_bytes(bad.read_bytes()[:40])
+    rec = Reconstructor(open_capture(cap), PipelineOptions(silhouettes="adaptive"))
+    masks = rec.silhouettes(0)  # learns the models, reading every frame of every camera
+    assert len(masks) == len(CAMERAS) and all(m.shape == (120, 160) for m in masks)
+    res = rec.keypoints(BAD)
+    assert (res.status, res.stage) == ("failed", "silhouettes") and str(bad) in res.reason
 
 
 def test_empty_silhouette(cap, tmp_path, capsys):

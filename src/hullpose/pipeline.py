@@ -227,12 +227,20 @@ class Reconstructor:
         return masks, closed_px, rects  # closings stay inside the rectangles
 
     def _learn_adaptive(self, samples: int = 60) -> list[AdaptiveBackground]:
+        """Each camera's background model, learnt from up to ``samples`` frames spread over the capture.
+
+        A sample frame that cannot be read is left out (that frame fails on its own when its turn comes),
+        so one damaged image does not fail every frame of the run."""
         frames = self.capture.frames
         pick = [frames[int(k)] for k in np.linspace(0, len(frames) - 1, num=min(samples, len(frames)))]
         models = [AdaptiveBackground(history=len(pick), params=self.options.subtraction) for _ in self.capture.cameras]
         for i, model in enumerate(models):
             for f in pick:
-                model.learn(self.capture.read_image(i, f))
+                try:
+                    image = self.capture.read_image(i, f)
+                except CaptureError:
+                    continue
+                model.learn(image)
         return models
 
     def hull(self, masks: list[np.ndarray], closed_px: list[int] | None = None, rects: list[tuple] | None = None) -> Volume:
