@@ -33,10 +33,13 @@ SYNTH_SIZE = "1280x960"
 
 
 def wall_time(cap, frames: list[int], workers: int) -> float:
-    """Seconds ``run_capture`` takes on ``frames`` with ``workers`` processes (into a throw-away folder)."""
+    """Seconds ``run_capture`` takes on ``frames`` with ``workers`` processes (into a throw-away folder).
+
+    Per frame only (``track=False``): tracking runs once over the gathered results, after the frames, and
+    ``bench_tracking.py`` measures it."""
     with tempfile.TemporaryDirectory() as out:
         t = time.perf_counter()
-        run_capture(cap, Path(out), frames=frames, options=PipelineOptions(), workers=workers)
+        run_capture(cap, Path(out), frames=frames, options=PipelineOptions(), workers=workers, track=False)
         return time.perf_counter() - t
 
 

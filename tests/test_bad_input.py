@@ -2,8 +2,8 @@
 
 A bad frame (a corrupt image file, a truncated video, an empty silhouette, a frame registration finds
 no keypoint in, an unexpected error inside a stage) is recorded in ``log.jsonl`` with its frame, stage
-and reason, gets confidence 0 in ``keypoints3d.json``, is counted in the summary, and makes the exit
-code 1 while the other frames go on. A run that cannot start at all (no calibration, no cameras, no
+and reason, gets confidence 0 in the per-frame ``keypoints3d.json`` (``--no-track``; tracking fills it
+from the fit), is counted in the summary, and makes the exit code 1 while the other frames go on. A run that cannot start at all (no calibration, no cameras, no
 capture folder, an output folder that cannot be written) is one line ``hullpose: error: ...`` and exit 2.
 
 All through ``hullpose run`` in this process, on copies of one small capture (6 frames, 4 cameras,
@@ -43,12 +43,17 @@ def cap(pristine, tmp_path) -> Path:
     return Path(shutil.copytree(pristine, tmp_path / "walk"))
 
 
-def _run(cap: Path, out: Path, capsys, *extra: str) -> tuple[int, str, list[dict]]:
-    """``hullpose run`` (in this process): exit code, printed summary, log records (after the header)."""
-    rc = main(["run", str(cap), "-o", str(out), "--workers", "1", *extra])
+def _log(out: Path) -> list[dict]:
+    """Every line of ``out/log.jsonl``: the run header, the frames' records, a tracking record."""
+    return [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+
+
+def _run(cap: Path, out: Path, capsys, *extra: str, track: bool = False) -> tuple[int, str, list[dict]]:
+    """``hullpose run`` (in this process; per frame unless ``track``, so keypoints3d.json holds each
+    frame's own keypoints): exit code, printed summary, the frames' log records."""
+    rc = main(["run", str(cap), "-o", str(out), "--workers", "1", *extra, *([] if track else ["--no-track"])])
     printed = capsys.readouterr().out
-    records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()][1:]
-    return rc, printed, records
+    return rc, printed, [r for r in _log(out) if "frame" in r]
 
 
 def _assert_failed(out: Path, printed: str, records: list[dict], failed: dict[int, str]) -> None:
@@ -83,6 +88,18 @@ def test_corrupt_image_file(cap, tmp_path, capsys):
     assert rc == EXIT_FRAMES_FAILED
     _assert_failed(tmp_path / "out", printed, records, {BAD: "silhouettes"})
     assert str(bad) in records[BAD]["reason"] and "unreadable image" in records[BAD]["reason"]
+
+
+def test_a_failed_frame_is_filled_by_tracking_and_still_fails_the_run(cap, tmp_path, capsys):
+    """With tracking (the default) a failed frame between tracked ones gets the fitted pose in
+    keypoints3d.json (the tracking record lists it as filled), and still counts as failed."""
+    bad = cap / "mask" / "02" / f"{BAD:06d}.png"
+    bad.write_bytes(b"not a png")
+    rc, printed, records = _run(cap, tmp_path / "out", capsys, "--silhouettes", "mask", track=True)
+    assert rc == EXIT_FRAMES_FAILED and "failed 1" in printed
+    assert (records[BAD]["status"], records[BAD]["stage"]) == ("failed", "silhouettes")
+    tracking = _log(tmp_path / "out")[-1]["tracking"]
+    assert BAD in tracking["filled"] + tracking["untracked"]
 
 
 def test_corrupt_rgb_frame(cap, tmp_path, capsys):

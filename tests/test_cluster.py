@@ -88,25 +88,43 @@ def capture(tmp_path_factory) -> Path:
 def local(capture) -> Path:
     """The output folder of a local run (frames in this process)."""
     out = capture.parent / "local"
-    run_capture(open_capture(capture), out, workers=1)
+    run_capture(_open(capture), out, workers=1)
     return out
 
 
+def _open(capture: Path):
+    """The capture with its frame rate (from gt/meta.json, as ``hullpose run`` reads it), so runs track."""
+    from hullpose.cli import known_fps
+
+    cap = open_capture(capture)
+    cap.fps = known_fps(cap)[0]
+    return cap
+
+
 def _records(out: Path) -> list[dict]:
-    """``log.jsonl`` (header and records) without the timings, the one thing allowed to differ."""
+    """``log.jsonl`` (header, frame records, tracking record) without the timings, the one thing allowed
+    to differ."""
     lines = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
-    for r in lines[1:]:
-        del r["timings_ms"]
+    for r in lines:
+        r.pop("timings_ms", None)
     return lines
+
+
+def _same_files(a: Path, b: Path) -> None:
+    """The same keypoints3d.json and skeleton.json, byte for byte, and the same log apart from timings."""
+    for name in ("keypoints3d.json", "skeleton.json"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    assert _records(a) == _records(b)
+    assert "tracking" in _records(a)[-1]  # tracked, in the client, on the gathered results
 
 
 def test_library_run_on_the_cluster_equals_a_local_run(capture, local, scheduler, tmp_path):
     out = tmp_path / "out"
     seen: list[int] = []
-    results = run_capture(open_capture(capture), out, scheduler=scheduler, batch_frames=3, on_frame=lambda r: seen.append(r.frame))
+    run = run_capture(_open(capture), out, scheduler=scheduler, batch_frames=3, on_frame=lambda r: seen.append(r.frame))
+    results = run.results
     assert seen == [r.frame for r in results] == list(range(FRAMES))
-    assert (out / "keypoints3d.json").read_bytes() == (local / "keypoints3d.json").read_bytes()
-    assert _records(out) == _records(local)
+    _same_files(out, local)
     broken = results[BROKEN_FRAME]
     assert broken.status == "failed" and broken.reason and broken.keypoints is None
     assert sum(r.keypoints is not None for r in results) == FRAMES - 1  # the comparison is not of empty results
@@ -120,8 +138,7 @@ def test_cli_with_a_file_url_equals_a_local_cli_run(capture, scheduler, tmp_path
     assert url.startswith("file://")
     args = ["run", url, "-o", str(there), "--scheduler", scheduler, "--batch-frames", "1", "--quiet"]
     assert main(args) == EXIT_FRAMES_FAILED
-    assert (there / "keypoints3d.json").read_bytes() == (here / "keypoints3d.json").read_bytes()
-    assert _records(there) == _records(here)
+    _same_files(there, here)
 
 
 def test_resume_on_the_cluster(capture, local, scheduler, tmp_path):
@@ -130,10 +147,9 @@ def test_resume_on_the_cluster(capture, local, scheduler, tmp_path):
     out.mkdir()
     lines = (local / "log.jsonl").read_bytes().splitlines(keepends=True)
     (out / "log.jsonl").write_bytes(b"".join(lines[:5]))
-    results = run_capture(open_capture(capture), out, scheduler=scheduler, resume=True)
-    assert [r.frame for r in results] == list(range(FRAMES))
-    assert (out / "keypoints3d.json").read_bytes() == (local / "keypoints3d.json").read_bytes()
-    assert _records(out)[:5] == _records(local)[:5] and len(_records(out)) == FRAMES + 1
+    run = run_capture(_open(capture), out, scheduler=scheduler, resume=True)
+    assert [r.frame for r in run.results] == list(range(FRAMES))
+    _same_files(out, local)
 
 
 def test_workers_that_cannot_see_the_capture_stop_the_run_with_one_line(capture, scheduler, tmp_path):

@@ -468,7 +468,8 @@ def test_valid_run_log_reads(run_log, tmp_path):
     path = tmp_path / "log.jsonl"
     path.write_bytes(run_log)
     header, records, end = read_log(path)
-    assert header["options"]["grid_height"] == 32 and end == len(run_log)
+    assert header["options"]["grid_height"] == 32
+    assert end == len(run_log) - len(run_log.splitlines(keepends=True)[-1])  # up to the tracking record
     assert [_logged_result(path, r).frame for r in records] == [0, 1]
 
 
