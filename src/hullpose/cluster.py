@@ -137,7 +137,14 @@ class ClusterFrames:
 
 
 def reconstruct_batch(root: str, up: str, units: str, options: "PipelineOptions", cameras: list[str], frames: list[int]) -> list["FrameResult"]:
-    """Run on a worker: the results of ``frames``, with this thread's Reconstructor of the capture."""
+    """Run on a worker: the results of ``frames``, with this thread's Reconstructor of the capture.
+
+    numba gets one thread here, as in the local worker processes (:func:`hullpose.pipeline._init_worker`):
+    a cluster runs one single-thread worker per core, and numba's default of one thread per core in each
+    would oversubscribe them. The keypoints do not depend on it."""
+    import numba
+
+    numba.set_num_threads(1)  # numba's setting is per calling thread
     rec = _reconstructor(root, up, units, options, cameras)
     return [rec.keypoints(f) for f in frames]
 
