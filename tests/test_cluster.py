@@ -43,11 +43,13 @@ def _free_port() -> int:
 
 
 def _stop(procs: list[subprocess.Popen]) -> None:
-    """Terminate the processes this module started (by their own handles), killing any that linger."""
-    for p in procs:
+    """Terminate the processes this module started (by their own handles), last started first (workers
+    before their scheduler: a worker whose scheduler has gone may keep trying to reach it), killing any
+    that linger."""
+    for p in reversed(procs):
         if p.poll() is None:
             p.terminate()
-    for p in procs:
+    for p in reversed(procs):
         try:
             p.wait(timeout=15)
         except subprocess.TimeoutExpired:
