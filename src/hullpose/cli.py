@@ -662,7 +662,7 @@ def _frame_volumes(args, *, skeleton: bool):
     options = _options(args, cap)
     _check_frame(cap, args.frame)
     rec = Reconstructor(cap, options)
-    hull = rec.hull(*rec.silhouettes_and_closing(args.frame))
+    hull = rec.frame_hull(args.frame)
     return cap, hull, (rec.skeleton(hull) if skeleton else None)
 
 

@@ -50,7 +50,7 @@ from hullpose.hull.silhouettes import (
     bounding_rect,
     close_ragged,
     fill_small_holes,
-    subtract_background,
+    subtract_confident,
 )
 from hullpose.hull.volume import DEFAULT_GRID_HEIGHT, Volume
 
@@ -82,6 +82,11 @@ class PipelineOptions:
     #: Pin the tops of the hull's upward peaks during thinning, so the head always keeps a branch.
     anchor_peaks: bool = True
     subtraction: SubtractionParams = field(default_factory=SubtractionParams)
+    #: Silhouettes made from images (plate subtraction, the adaptive model) carry their confidence: up to
+    #: this many cameras that are only unsure about a voxel are outvoted by the others (only confident
+    #: background carves; see :func:`hullpose.hull.carving.carve_fused`). None: carve with the confident
+    #: silhouettes alone, as from given masks.
+    unsure_views: int | None = 1
 
     def __post_init__(self) -> None:
         if self.silhouettes not in SILHOUETTE_SOURCES:
@@ -140,6 +145,23 @@ class FrameResult:
             notes=list(record.get("notes", [])),
             medial=points_from_log(record.get("medial")),
         )
+
+
+@dataclass
+class FrameSilhouettes:
+    """One frame's silhouettes as the hull is carved from them, per camera in camera order."""
+
+    #: The person (given masks, or the confident part of a subtraction), after the ragged closing.
+    masks: list[np.ndarray]
+    #: The radius (pixels) each mask was closed with for being ragged (0: not ragged).
+    closed_px: list[int]
+    #: The masks' bounding rectangles (x, y, w, h), before the closing.
+    rects: list[tuple]
+    #: Silhouettes made from images: the pixels not confidently background (``masks`` inside them), where
+    #: the other cameras decide; None for given masks.
+    loose: list[np.ndarray] | None = None
+    #: The loose silhouettes' bounding rectangles.
+    loose_rects: list[tuple] | None = None
 
 
 class Reconstructor:
@@ -202,7 +224,13 @@ class Reconstructor:
     def silhouettes_and_closing(self, frame: int) -> tuple[list[np.ndarray], list[int], list[tuple]]:
         """The silhouettes, the radius (pixels) each was closed with for being ragged (0: not ragged), and
         their bounding rectangles (computed once: see :func:`hullpose.hull.silhouettes.bounding_rect`)."""
+        s = self.frame_silhouettes(frame)
+        return s.masks, s.closed_px, s.rects
+
+    def frame_silhouettes(self, frame: int) -> FrameSilhouettes:
+        """What :meth:`hull` carves ``frame`` with (see :class:`FrameSilhouettes`)."""
         cap = self.capture
+        loose = None
         if self.source == "mask":
             frac = self.options.mask_hole_fraction
 
@@ -212,19 +240,30 @@ class Reconstructor:
                 return fill_small_holes(m, frac, rect), rect  # filling holes stays inside the rectangle
 
             masks, rects = map(list, zip(*self._per_camera(read)))
-        elif self.source == "subtract":
-            if self._plates is None:
-                self._plates = self._per_camera(cap.read_background)
-            params = self.options.subtraction
-            masks = self._per_camera(lambda i: subtract_background(cap.read_image(i, frame), self._plates[i], params))
-            rects = self._per_camera(lambda i: bounding_rect(masks[i]))
         else:
-            if self._adaptive is None:
-                self._adaptive = self._learn_adaptive()
-            masks = self._per_camera(lambda i: self._adaptive[i].apply(cap.read_image(i, frame)))
+            self._prepare_backgrounds()
+            masks, loose = map(list, zip(*self._per_camera(lambda i: self._confident(i, frame))))
             rects = self._per_camera(lambda i: bounding_rect(masks[i]))
+            loose = loose if self.options.unsure_views is not None else None
         masks, closed_px = close_ragged(masks, self.options.ragged, per_mask=self._per_camera, rects=rects)
-        return masks, closed_px, rects  # closings stay inside the rectangles
+        if loose is None:
+            return FrameSilhouettes(masks, closed_px, rects)  # closings stay inside the rectangles
+        loose = [lm | m if r else lm for lm, m, r in zip(loose, masks, closed_px)]  # a ragged closing may leave loose
+        return FrameSilhouettes(masks, closed_px, rects, loose, self._per_camera(lambda i: bounding_rect(loose[i])))
+
+    def _prepare_backgrounds(self) -> None:
+        """The clean plates, or the adaptive models, made once (before the cameras' threads use them)."""
+        if self.source == "subtract" and self._plates is None:
+            self._plates = self._per_camera(self.capture.read_background)
+        if self.source == "adaptive" and self._adaptive is None:
+            self._adaptive = self._learn_adaptive()
+
+    def _confident(self, cam: int, frame: int) -> tuple[np.ndarray, np.ndarray]:
+        """One camera's confident and not-confidently-background silhouettes from its image."""
+        image = self.capture.read_image(cam, frame)
+        if self.source == "subtract":
+            return subtract_confident(image, self._plates[cam], self.options.subtraction)
+        return self._adaptive[cam].apply_confident(image)
 
     def _learn_adaptive(self, samples: int = 60) -> list[AdaptiveBackground]:
         """Each camera's background model, learnt from up to ``samples`` frames spread over the capture.
@@ -243,9 +282,17 @@ class Reconstructor:
                 model.learn(image)
         return models
 
-    def hull(self, masks: list[np.ndarray], closed_px: list[int] | None = None, rects: list[tuple] | None = None) -> Volume:
+    def hull(
+        self,
+        masks: list[np.ndarray],
+        closed_px: list[int] | None = None,
+        rects: list[tuple] | None = None,
+        loose: list[np.ndarray] | None = None,
+        loose_rects: list[tuple] | None = None,
+    ) -> Volume:
         """The visual hull; ``closed_px``, ``rects``: the radius each mask was closed with already and the
-        masks' bounding rectangles, if known (see ``visual_hull``)."""
+        masks' bounding rectangles, if known; ``loose``, ``loose_rects``: the pixels not confidently
+        background and their rectangles (see ``visual_hull``)."""
         o = self.options
         return visual_hull(
             self.capture.cameras,
@@ -255,7 +302,15 @@ class Reconstructor:
             conservative=o.conservative,
             closed_px=closed_px,
             rects=rects,
+            loose=loose,
+            loose_rects=loose_rects,
+            tolerance=o.unsure_views or 0,
         )
+
+    def frame_hull(self, frame: int) -> Volume:
+        """The visual hull of ``frame`` from its silhouettes."""
+        s = self.frame_silhouettes(frame)
+        return self.hull(s.masks, s.closed_px, s.rects, s.loose, s.loose_rects)
 
     def skeleton(self, volume: Volume) -> Volume:
         """The thinned hull; its ``meta["listed"]`` keeps the voxel lists the thinning made on the way
@@ -272,14 +327,14 @@ class Reconstructor:
         stage = "silhouettes"
         try:
             t = time.perf_counter()
-            masks, closed_px, rects = self.silhouettes_and_closing(frame)
+            sil = self.frame_silhouettes(frame)
             res.timings["silhouettes"] = time.perf_counter() - t
-            if any(closed_px):
-                n = sum(1 for r in closed_px if r)
-                res.notes.append(f"ragged silhouettes closed, radius {max(closed_px)} px ({n} of {len(masks)} cameras)")
+            if any(sil.closed_px):
+                n = sum(1 for r in sil.closed_px if r)
+                res.notes.append(f"ragged silhouettes closed, radius {max(sil.closed_px)} px ({n} of {len(sil.masks)} cameras)")
             stage = "hull"
             t = time.perf_counter()
-            hull = self.hull(masks, closed_px, rects)
+            hull = self.hull(sil.masks, sil.closed_px, sil.rects, sil.loose, sil.loose_rects)
             res.timings["hull"] = time.perf_counter() - t
             res.notes += hull.meta.get("box_notes", [])
             stage = "thinning"
@@ -316,7 +371,7 @@ def carve_frame(capture_path: str | Path, frame: int, grid_height: int = DEFAULT
     """The visual hull of one frame of a capture folder (convenience for scripts and benchmarks)."""
     cap = open_capture(capture_path)
     rec = Reconstructor(cap, PipelineOptions(grid_height=grid_height, **options))
-    return rec.hull(*rec.silhouettes_and_closing(frame))
+    return rec.frame_hull(frame)
 
 
 def parse_frames(spec: str | None, available: list[int]) -> list[int]:

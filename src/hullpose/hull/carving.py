@@ -34,7 +34,7 @@ from numba import njit, prange
 from hullpose.io.cameras import CameraGroup
 from hullpose.errors import ReconstructionError
 from hullpose.hull.silhouettes import close_gaps
-from hullpose.hull.volume import DEFAULT_GRID_HEIGHT, Volume, bounding_box, grid_for_box
+from hullpose.hull.volume import DEFAULT_GRID_HEIGHT, Volume, bounding_box, bounding_box_fused, grid_for_box
 
 
 def _crop_masks(
@@ -149,26 +149,79 @@ def carve(
         min_views = C
     if not 1 <= min_views <= C:
         raise ValueError(f"min_views must be in 1..{C}, got {min_views}")
+    return _carve_weighted(list(cameras), masks, origin, voxel_size, shape, C - min_views, np.ones(C, np.int64), conservative, block, leaf)
+
+
+def carve_fused(
+    cameras: CameraGroup,
+    strict: list[np.ndarray],
+    loose: list[np.ndarray],
+    origin: np.ndarray,
+    voxel_size: float,
+    shape: tuple[int, int, int],
+    *,
+    tolerance: int = 1,
+    conservative: bool = False,
+) -> np.ndarray:
+    """The visual hull of silhouettes with a confidence: a voxel survives when it is inside every camera's
+    ``loose`` silhouette (only confident background carves) and inside all but ``tolerance`` of the
+    ``strict`` ones (confident foreground).
+
+    A visual hull is an intersection, so a body part one camera misses is carved away for all; with
+    plate subtraction that happens where a person's colour is close to the wall's behind them (a light
+    head against a light wall; see :func:`hullpose.hull.silhouettes.subtract_confident`). Here a camera
+    that is merely unsure there (its ``loose`` mask holds the pixel) is outvoted by the others, while a
+    camera that confidently sees background still carves. A shadow on the floor is unsure in every camera
+    and confident in none, so it is carved. This is the hull of Franco & Boyer (2005) with three-level
+    evidence per pixel, in one pass: the carving counts a weighted miss per camera (``tolerance + 1`` for
+    leaving the loose mask, 1 for leaving only the strict one) and allows ``tolerance``.
+
+    ``strict[c]`` must lie inside ``loose[c]``; ``tolerance`` is 0 to ``C - 2`` (0: the plain hull of
+    ``strict``).
+    """
+    C = len(cameras)
+    if len(strict) != C or len(loose) != C:
+        raise ValueError(f"need one strict and one loose mask per camera: {C} cameras, {len(strict)} and {len(loose)} masks")
+    if not 0 <= tolerance <= max(C - 2, 0):
+        raise ValueError(f"tolerance must be in 0..{max(C - 2, 0)} for {C} cameras, got {tolerance}")
+    weight = np.concatenate([np.full(C, tolerance + 1, np.int64), np.ones(C, np.int64)])
+    return _carve_weighted(list(cameras) * 2, list(loose) + list(strict), origin, voxel_size, shape, tolerance, weight, conservative, 16, 2)
+
+
+def _carve_weighted(
+    cameras: list,
+    masks: list[np.ndarray],
+    origin: np.ndarray,
+    voxel_size: float,
+    shape: tuple[int, int, int],
+    allowed_misses: int,
+    weight: np.ndarray,
+    conservative: bool,
+    block: int,
+    leaf: int,
+) -> np.ndarray:
+    """:func:`carve` with a weight per camera's miss: a voxel survives when its weighted misses are at most
+    ``allowed_misses`` and at least two silhouettes hold it."""
     sizes = np.array([[m.shape[1], m.shape[0]] for m in masks], np.int64)
     intr = np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1], c.K[1, 2]] for c in cameras])
     dist = np.array([c.dist for c in cameras])
     has_dist = _distortion_kinds(cameras)
     tx, ty, tz = _axis_tables(cameras, np.asarray(origin, float), float(voxel_size), tuple(shape))
-    allowed_misses = C - min_views
     radius = float(voxel_size) * np.sqrt(3) / 2 if conservative else 0.0
     r_safe = np.array([_monotonic_radius(tuple(c.dist)) if c.has_distortion else np.inf for c in cameras])
     curv, curv_dr = _curvature_tables(intr, dist, has_dist, r_safe)
     z_floor = _depth_floors(tx, ty, tz)
     windows = _grid_windows(tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, sizes, radius)
     stack, offsets, crop_sizes = _crop_masks(masks, windows)
+    weight = np.ascontiguousarray(weight, np.int64)
     if block <= 1 and not conservative:
-        return _carve_centres(tx, ty, tz, intr, dist, has_dist, stack, offsets, crop_sizes, sizes, allowed_misses)
+        return _carve_centres(tx, ty, tz, intr, dist, has_dist, stack, offsets, crop_sizes, sizes, allowed_misses, weight)
     integral = _integral_images(stack, crop_sizes)
     if block <= 1:
-        return _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, allowed_misses, radius)
+        return _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, allowed_misses, radius, weight)
     return _carve_blocks(
         tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, stack, integral, offsets, crop_sizes, sizes, allowed_misses,
-        radius, block, leaf,
+        radius, block, leaf, weight,
     )
 
 
@@ -357,7 +410,7 @@ def _footprint_test(xc0, xc1, xc2, intr, dist, has_dist, integral, offsets, crop
 
 
 @njit(cache=True, parallel=True)
-def _carve_centres(tx, ty, tz, intr, dist, has_dist, masks, offsets, crop_sizes, sizes, allowed_misses):  # pragma: no cover - numba
+def _carve_centres(tx, ty, tz, intr, dist, has_dist, masks, offsets, crop_sizes, sizes, allowed_misses, weight):  # pragma: no cover - numba
     """Centre carving, every voxel by itself: the reference for :func:`_carve_blocks`."""
     C = tx.shape[0]
     nx, ny, nz = tx.shape[1], ty.shape[1], tz.shape[1]
@@ -375,7 +428,7 @@ def _carve_centres(tx, ty, tz, intr, dist, has_dist, masks, offsets, crop_sizes,
                     if t == _HIT:
                         hits += 1
                     elif t == _MISS:
-                        misses += 1
+                        misses += weight[c]
                         if misses > allowed_misses:
                             break
                 out[i, j, k] = misses <= allowed_misses and hits >= 2
@@ -383,7 +436,7 @@ def _carve_centres(tx, ty, tz, intr, dist, has_dist, masks, offsets, crop_sizes,
 
 
 @njit(cache=True, parallel=True)
-def _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, allowed_misses, radius):  # pragma: no cover
+def _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, allowed_misses, radius, weight):  # pragma: no cover
     """Conservative carving, every voxel by itself: the reference for :func:`_carve_blocks`."""
     C = tx.shape[0]
     nx, ny, nz = tx.shape[1], ty.shape[1], tz.shape[1]
@@ -401,7 +454,7 @@ def _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_s
                     if t == _HIT:
                         hits += 1
                     elif t == _MISS:
-                        misses += 1
+                        misses += weight[c]
                         if misses > allowed_misses:
                             break
                 out[i, j, k] = misses <= allowed_misses and hits >= 2
@@ -534,7 +587,7 @@ def _grid_windows(tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_
 @njit(cache=True, parallel=True)
 def _carve_blocks(
     tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, masks, integral, offsets, crop_sizes, sizes, allowed_misses, radius,
-    block, leaf,
+    block, leaf, weight,
 ):  # pragma: no cover
     """Carving decided a box at a time where the boxes' footprints allow, refined by halving.
 
@@ -597,7 +650,7 @@ def _carve_blocks(
                             integral, offsets, crop_sizes, sizes, radius,
                         )
                         if state == _MISS:
-                            m += 1
+                            m += weight[c]
                             if m > allowed_misses:
                                 break
                         elif state == _HIT:
@@ -656,7 +709,7 @@ def _carve_blocks(
                                     continue
                                 if t == _UNSEEN:
                                     continue
-                                vm += 1
+                                vm += weight[c]
                                 if vm > allowed_misses:
                                     break
                             out[i, j, k] = vm <= allowed_misses and vh >= 2
@@ -674,6 +727,9 @@ def visual_hull(
     close_voxels: float = 1.0,
     closed_px: Sequence[int] | None = None,
     rects: Sequence[tuple[int, int, int, int]] | None = None,
+    loose: Sequence[np.ndarray] | None = None,
+    loose_rects: Sequence[tuple[int, int, int, int]] | None = None,
+    tolerance: int = 1,
 ) -> Volume:
     """The visual hull of one frame on the adaptive grid of section 4.1 of the reference method.
 
@@ -686,12 +742,25 @@ def visual_hull(
     closing by a wider disk contains the closing by a narrower one (for digital disks, up to a few
     boundary pixels). ``rects``: the masks' bounding rectangles, if known already.
 
+    ``loose``: per camera the pixels that are not confidently background (``masks`` then holds the
+    confident person, and must lie inside ``loose``): the hull is then :func:`carve_fused`'s, which lets up
+    to ``tolerance`` cameras be merely unsure about a voxel (``min_views`` does not apply), and the box is
+    :func:`hullpose.hull.volume.bounding_box_fused`'s (an unsure camera must not cut it). ``loose_rects``:
+    the loose silhouettes' bounding rectangles.
+
     Raises
     ------
     ReconstructionError
         No usable bounding box, or an empty hull (the silhouettes do not agree on any voxel).
     """
-    box = bounding_box(cameras, masks, rects=None if rects is None else list(rects))
+    if loose is not None:
+        tol = min(tolerance, max(len(cameras) - 2, 0))
+        box = bounding_box_fused(
+            cameras, list(masks), list(loose), tolerance=tol, rects=None if rects is None else list(rects),
+            loose_rects=None if loose_rects is None else list(loose_rects),
+        )  # fmt: skip
+    else:
+        box = bounding_box(cameras, masks, rects=None if rects is None else list(rects))
     ext = (box.hi - box.lo).max()
     pad = ext / grid_height * margin_voxels
     origin, voxel, shape = grid_for_box(box.lo - pad, box.hi + pad, grid_height + 2 * margin_voxels)
@@ -700,7 +769,12 @@ def visual_hull(
         done = list(closed_px) if closed_px is not None else [0] * len(masks)
         radii = [int(round(close_voxels * max(cam.K[0, 0], cam.K[1, 1]) * voxel / np.linalg.norm(cam.center - centre))) for cam in cameras]
         masks = [m if done[i] >= radii[i] else close_gaps(m, radii[i], None if rects is None else rects[i]) for i, m in enumerate(masks)]
-    occ = carve(cameras, masks, origin, voxel, shape, min_views=min_views, conservative=conservative)
+        if loose is not None:  # a closing is increasing: strict stays inside loose
+            loose = [close_gaps(m, radii[i], None if loose_rects is None else loose_rects[i]) for i, m in enumerate(loose)]
+    if loose is not None:
+        occ = carve_fused(cameras, masks, loose, origin, voxel, shape, tolerance=tol, conservative=conservative)
+    else:
+        occ = carve(cameras, masks, origin, voxel, shape, min_views=min_views, conservative=conservative)
     if not occ.any():
         raise ReconstructionError("the visual hull is empty: the silhouettes do not agree on any voxel (check calibration and masks)")
     return Volume(occ, origin, voxel, {"box_notes": box.notes, "cameras_used": box.used})

@@ -42,6 +42,10 @@ class SubtractionParams:
     min_component_fraction: float = 0.02
     #: Fill holes enclosed by the silhouette that are smaller than this share of its area.
     max_hole_fraction: float = 0.01
+    #: A pixel whose colour differs from the plate by more than this many times the image's own noise
+    #: level (the median difference, which background pixels dominate) is not confidently background,
+    #: even when it passes as a shadow or as noise: :func:`subtract_confident`'s loose silhouette.
+    weak_noise_factor: float = 3.0
 
 
 Rect = tuple[int, int, int, int]  # x, y, width, height (pixels), as cv2.boundingRect; (0, 0, 0, 0) if empty
@@ -320,44 +324,102 @@ def subtract_background(
     if params.blur_sigma > 0:
         I = cv2.GaussianBlur(I, (0, 0), params.blur_sigma)
         B = cv2.GaussianBlur(B, (0, 0), params.blur_sigma)
-    gain = _global_gain(I, B)
-    fg = _classify_pixels(
-        I, B, gain, np.sin(params.chroma_angle), params.shadow_min_brightness, params.max_brightness, params.noise_floor
+    gain, _ = _gain_and_noise(I, B)
+    levels = _classify_levels(
+        I, B, gain, np.sin(params.chroma_angle), params.shadow_min_brightness, params.max_brightness, params.noise_floor, params.noise_floor
     )
-    return clean_silhouette(fg, params)
+    return clean_silhouette(levels == _CONFIDENT, params)
 
 
-def _global_gain(I: np.ndarray, B: np.ndarray, step: int = 4) -> float:
-    """Median brightness ratio image/plate over the calmer half of a pixel subsample (auto-exposure)."""
+def subtract_confident(
+    image: np.ndarray, plate: np.ndarray, params: SubtractionParams = SubtractionParams()
+) -> tuple[np.ndarray, np.ndarray]:
+    """Two silhouettes against the clean plate: ``strict`` (confidently the person: the test of
+    :func:`subtract_background`, same pixels) and ``loose`` (not confidently background).
+
+    ``loose`` adds the pixels that changed by more than ``weak_noise_factor`` times the image's noise level
+    but look like a shadow (darker, same colour direction) or a small change; of those, only the regions
+    connected to the strict silhouette are kept (hysteresis thresholding, as in Canny's edge detector), so
+    scattered noise and far shadows stay background. A person whose colour is close to the wall behind them
+    (a light grey head against a light grey wall) is in ``loose`` there, not in ``strict``:
+    :func:`hullpose.hull.carving.carve_fused` lets the other cameras decide those pixels.
+
+    Returns two (H, W) bool arrays, ``strict`` inside ``loose``.
+    """
+    if image.shape != plate.shape or image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"image {image.shape} and clean plate {plate.shape} must both be (H, W, 3)")
+    I, B = np.ascontiguousarray(image), np.ascontiguousarray(plate)
+    if params.blur_sigma > 0:
+        I = cv2.GaussianBlur(I, (0, 0), params.blur_sigma)
+        B = cv2.GaussianBlur(B, (0, 0), params.blur_sigma)
+    gain, noise = _gain_and_noise(I, B)
+    weak = min(params.weak_noise_factor * noise, params.noise_floor)
+    levels = _classify_levels(
+        I, B, gain, np.sin(params.chroma_angle), params.shadow_min_brightness, params.max_brightness, params.noise_floor, weak
+    )
+    strict = clean_silhouette(levels == _CONFIDENT, params)
+    return strict, hysteresis_silhouette(levels != _BACKGROUND, strict, params)
+
+
+def hysteresis_silhouette(weak: np.ndarray, strict: np.ndarray, params: SubtractionParams = SubtractionParams()) -> np.ndarray:
+    """The regions of ``weak | strict`` (after a 1-pixel opening of ``weak`` against isolated noise pixels
+    and a closing) that hold a strict pixel, with small enclosed holes filled: bool (H, W), ``strict`` inside."""
+    k = _disk(max(params.morph_radius, 1))
+    m = cv2.morphologyEx(np.ascontiguousarray(weak, bool).view(np.uint8), cv2.MORPH_OPEN, k)
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k)
+    strict = np.ascontiguousarray(strict, bool)
+    m |= strict.view(np.uint8)
+    n, labels = cv2.connectedComponents(m, connectivity=8)
+    keep = np.zeros(n, bool)
+    keep[labels[strict]] = True
+    keep[0] = False
+    return fill_small_holes(keep[labels], params.max_hole_fraction)
+
+
+def _gain_and_noise(I: np.ndarray, B: np.ndarray, step: int = 4) -> tuple[float, float]:
+    """The global gain image/plate (auto-exposure: the median brightness ratio over the calmer half of a
+    pixel subsample) and the image's noise level (the median absolute difference, grey levels summed
+    over the channels, after the gain): most pixels of a studio frame are background."""
     i = I[::step, ::step].reshape(-1, 3).astype(np.float32)
     b = B[::step, ::step].reshape(-1, 3).astype(np.float32)
     diff = np.abs(i - b).sum(axis=1)
     calm = diff <= np.median(diff)
     if not calm.any():
-        return 1.0
-    return float(np.median(i[calm].sum(axis=1) / np.maximum(b[calm].sum(axis=1), 1.0)))
+        return 1.0, 0.0
+    gain = float(np.median(i[calm].sum(axis=1) / np.maximum(b[calm].sum(axis=1), 1.0)))
+    return gain, float(np.median(np.abs(i - gain * b).sum(axis=1)))
+
+
+#: :func:`_classify_levels`' verdicts.
+_BACKGROUND, _UNSURE, _CONFIDENT = 0, 1, 2
 
 
 @njit(cache=True, parallel=True)
-def _classify_pixels(I, B, gain, sin_angle, min_alpha, max_alpha, noise_floor):  # pragma: no cover - numba
-    """Per pixel: brightness ratio, colour-direction change and absolute difference against the plate."""
+def _classify_levels(I, B, gain, sin_angle, min_alpha, max_alpha, noise_floor, weak_floor):  # pragma: no cover - numba
+    """Per pixel against the plate: _BACKGROUND (differs by at most ``weak_floor``), _CONFIDENT (differs
+    by more than ``noise_floor`` and is too dark or too bright for a shadow, or changed its colour
+    direction), else _UNSURE (a shadow-like or small change)."""
     h, w = I.shape[0], I.shape[1]
-    out = np.zeros((h, w), np.bool_)
+    out = np.zeros((h, w), np.uint8)
     for y in prange(h):
         for x in range(w):
             i0, i1, i2 = float(I[y, x, 0]), float(I[y, x, 1]), float(I[y, x, 2])
             b0, b1, b2 = gain * B[y, x, 0], gain * B[y, x, 1], gain * B[y, x, 2]
             diff = abs(i0 - b0) + abs(i1 - b1) + abs(i2 - b2)
+            if diff <= weak_floor:
+                continue
+            out[y, x] = _UNSURE
             if diff <= noise_floor:
                 continue
             bb = max(b0 * b0 + b1 * b1 + b2 * b2, 1.0)
             alpha = (i0 * b0 + i1 * b1 + i2 * b2) / bb
             if alpha < min_alpha or alpha > max_alpha:
-                out[y, x] = True
+                out[y, x] = _CONFIDENT
                 continue
             c0, c1, c2 = i0 - alpha * b0, i1 - alpha * b1, i2 - alpha * b2
             ii = max(i0 * i0 + i1 * i1 + i2 * i2, 1.0)
-            out[y, x] = (c0 * c0 + c1 * c1 + c2 * c2) > sin_angle * sin_angle * ii
+            if (c0 * c0 + c1 * c1 + c2 * c2) > sin_angle * sin_angle * ii:
+                out[y, x] = _CONFIDENT
     return out
 
 
@@ -375,8 +437,14 @@ class AdaptiveBackground:
         self._model.apply(cv2.cvtColor(image, cv2.COLOR_RGB2BGR), learningRate=-1)
 
     def apply(self, image: np.ndarray) -> np.ndarray:
+        return self.apply_confident(image)[0]
+
+    def apply_confident(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``strict`` (MOG2's foreground) and ``loose`` (also what MOG2 calls shadow, where connected to the
+        foreground: see :func:`hysteresis_silhouette`), as :func:`subtract_confident` returns them."""
         fg = self._model.apply(cv2.cvtColor(image, cv2.COLOR_RGB2BGR), learningRate=0)
-        return clean_silhouette(fg == 255, self.params)
+        strict = clean_silhouette(fg == 255, self.params)
+        return strict, hysteresis_silhouette(fg > 0, strict, self.params)
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:

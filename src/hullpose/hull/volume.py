@@ -177,6 +177,22 @@ def bounding_box(cameras: CameraGroup, masks: list[np.ndarray], *, margin: float
     ReconstructionError
         Fewer than two cameras see anything, or the frusta do not intersect in a bounded region.
     """
+    rows, used, notes = _frustum_rows(cameras, masks, rects)
+    if len(used) < 2:
+        raise ReconstructionError(f"only {len(used)} camera(s) see the person; a visual hull needs at least 2")
+    A = np.vstack(rows)
+    # normalise each half-space so the LP is well conditioned
+    A = A / np.linalg.norm(A[:, :3], axis=1, keepdims=True)
+    box = _box_from_vertices(A)
+    lo, hi = box if box is not None else _box_from_lps(A)
+    if np.any(hi - lo <= 0):
+        raise ReconstructionError("the cameras' frusta intersect in a degenerate (flat) region")
+    return BoxResult(lo - margin, hi + margin, used, notes)
+
+
+def _frustum_rows(cameras, masks: list[np.ndarray], rects: list[Rect] | None) -> tuple[list[np.ndarray], list[str], list[str]]:
+    """The bounding half-spaces of each silhouette's rectangle frustum (the sides on the image border left
+    out), for the cameras that see something, with their names and the notes of :func:`bounding_box`."""
     rows, used, notes = [], [], []
     for i, (cam, mask) in enumerate(zip(cameras, masks)):
         rect = silhouette_rect(mask, None if rects is None else rects[i])
@@ -192,16 +208,38 @@ def bounding_box(cameras: CameraGroup, masks: list[np.ndarray], *, margin: float
         keep = [i for i in range(4) if not touch[i]] + [4]
         rows.append(planes[keep])
         used.append(cam.name)
-    if len(used) < 2:
-        raise ReconstructionError(f"only {len(used)} camera(s) see the person; a visual hull needs at least 2")
-    A = np.vstack(rows)
-    # normalise each half-space so the LP is well conditioned
-    A = A / np.linalg.norm(A[:, :3], axis=1, keepdims=True)
-    box = _box_from_vertices(A)
-    lo, hi = box if box is not None else _box_from_lps(A)
-    if np.any(hi - lo <= 0):
-        raise ReconstructionError("the cameras' frusta intersect in a degenerate (flat) region")
-    return BoxResult(lo - margin, hi + margin, used, notes)
+    return rows, used, notes
+
+
+def bounding_box_fused(
+    cameras: CameraGroup,
+    strict: list[np.ndarray],
+    loose: list[np.ndarray],
+    *,
+    tolerance: int = 1,
+    rects: list[Rect] | None = None,
+    loose_rects: list[Rect] | None = None,
+) -> BoxResult:
+    """The box of the voxels :func:`hullpose.hull.carving.carve_fused` can keep: inside every camera's
+    ``loose`` frustum and all but ``tolerance`` of the ``strict`` ones.
+
+    With ``tolerance`` 1 that is the loose box cut to the union of the boxes of the strict frusta with one
+    camera left out each: a camera unsure about a body part does not cut it, and shadows on the floor
+    (loose in every camera, strict in none) do not widen the grid. (Larger tolerances: the loose box.)
+    """
+    box = bounding_box(cameras, loose, rects=loose_rects)
+    rows = [r / np.linalg.norm(r[:, :3], axis=1, keepdims=True) for r in _frustum_rows(cameras, strict, rects)[0]]
+    if tolerance != 1 or len(rows) < 3:
+        return box
+    x0 = _chebyshev_centre(np.vstack(rows))  # inside all strict frusta, so inside every one-left-out intersection
+    if x0 is None:
+        return box
+    boxes = [_vertices_box(np.vstack(rows[:c] + rows[c + 1 :]), x0) for c in range(len(rows))]
+    if any(b is None for b in boxes):  # some intersection is unbounded: the loose box bounds it
+        return box
+    lo = np.maximum(box.lo, np.min([b[0] for b in boxes], axis=0))
+    hi = np.minimum(box.hi, np.max([b[1] for b in boxes], axis=0))
+    return BoxResult(lo, hi, box.used, box.notes) if np.all(hi > lo) else box
 
 
 def _box_from_vertices(A: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -216,6 +254,13 @@ def _box_from_vertices(A: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     Returns None unless the region is a bounded polytope with an interior (empty, flat, unbounded or a
     qhull failure): :func:`_box_from_lps` then decides, and names the problem, exactly as before.
     """
+    x0 = _chebyshev_centre(A)
+    return None if x0 is None else _vertices_box(A, x0)
+
+
+def _chebyshev_centre(A: np.ndarray) -> np.ndarray | None:
+    """The centre of the largest ball inside the polytope ``A[:, :3] x + A[:, 3] <= 0`` (unit normals), or
+    None when it is empty, unbounded or (nearly) flat."""
     G, h = A[:, :3], -A[:, 3]
     res = linprog(
         [0.0, 0.0, 0.0, -1.0],  # maximise the radius r of a ball inside: G x + r <= h (unit normals)
@@ -229,6 +274,12 @@ def _box_from_vertices(A: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     x0, r = res.x[:3], res.x[3]
     if not r > 1e-9 * max(1.0, float(np.abs(x0).max())):
         return None  # (nearly) flat: no point clearly inside
+    return x0
+
+
+def _vertices_box(A: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The box of the polytope ``A`` from its vertices (qhull), given a point ``x0`` strictly inside it;
+    None when it is unbounded or qhull fails."""
     try:
         hs = HalfspaceIntersection(A, x0)
     except (QhullError, ValueError):
