@@ -396,8 +396,8 @@ def _add_export_parser(add: Callable[[str, str, str], argparse.ArgumentParser]) 
 
 
 # --- shared pieces of the commands ------------------------------------------------------------------------------
-def _open(args) -> Capture:
-    return open_capture(args.capture, up=args.up, units=args.units)
+def _open(args, **kw) -> Capture:
+    return open_capture(args.capture, up=args.up, units=args.units, **kw)
 
 
 def _options(args, cap: Capture) -> PipelineOptions:
@@ -500,8 +500,9 @@ def summarize_tracking(run: CaptureRun, console: Console) -> None:
 def summarize(results: Sequence[FrameResult], console: Console) -> None:
     """Frame counts, median time per stage, and the reasons frames failed."""
     counts = Counter(r.status for r in results)
+    skipped = f" | skipped {counts['skipped']} (a camera lacks them: see log.jsonl)" if counts.get("skipped") else ""
     console.print(
-        f"frames: {len(results)} | ok {counts.get('ok', 0)} | partial {counts.get('partial', 0)} | failed {counts.get('failed', 0)}"
+        f"frames: {len(results)} | ok {counts.get('ok', 0)} | partial {counts.get('partial', 0)} | failed {counts.get('failed', 0)}{skipped}"
     )
     stages = [*FRAME_STAGES, "total"]
     seen = [s for s in stages if any(s in r.timings for r in results)]
@@ -609,8 +610,25 @@ def _written(run: CaptureRun) -> list[str]:
     return ["keypoints3d.json", *(["skeleton.json"] if run.tracked is not None else []), "log.jsonl"]
 
 
+#: How ``hullpose info`` names each silhouette source.
+SOURCE_NAMES = {
+    "mask": "given masks (mask/<cam>/), used as they are",
+    "subtract": "background subtraction against the clean plates (background/<cam>.*), with confidence",
+    "adaptive": "an adaptive background model learnt over the frames (no clean plates), with confidence",
+}
+
+
+def _silhouettes_used(cap: Capture) -> str:
+    """What ``hullpose run`` (``--silhouettes auto``) will carve with, or why it cannot."""
+    try:
+        source = Reconstructor(cap, PipelineOptions()).source
+    except HullposeError as exc:
+        return f"none: {exc}"
+    return f"run uses {SOURCE_NAMES[source]}"
+
+
 def cmd_info(args, console: Console) -> int:
-    cap = _open(args)
+    cap = _open(args, count_frames=True)  # a video's container may claim frames that do not decode
     frames = cap.frames
     fps, fps_src = known_fps(cap)
     gt = Path(cap.root) / "gt" / "keypoints3d.json"
@@ -621,10 +639,12 @@ def cmd_info(args, console: Console) -> int:
     pictures = "images" if all(s.images for s in cap.sources) else "videos" if all(s.video for s in cap.sources) else "images/videos"
     have = [name for name, ok in (("masks", cap.has_masks), (pictures, cap.has_images), ("clean plates", cap.has_backgrounds)) if ok]
     console.print(f"sources      {', '.join(have) if have else 'incomplete (no source every camera has)'}", highlight=False)
+    console.print(f"silhouettes  {_silhouettes_used(cap)}", highlight=False)
     console.print(f"ground truth {'gt/keypoints3d.json' if gt.is_file() else 'none'}", highlight=False)
     table = Table("camera", "image", "frames", "masks", "images", "video", "plate", "distortion", box=box.SIMPLE, pad_edge=False)
     for cam, src in zip(cap.cameras, cap.sources):
-        video = f"{src.video.name} ({src.video_frames} fr)" if src.video is not None else "-"
+        counted = f"{src.video_frames} of {src.video_claimed}" if src.video_frames != src.video_claimed else f"{src.video_frames}"
+        video = f"{src.video.name} ({counted} fr)" if src.video is not None else "-"
         plate = src.background.name if src.background is not None else "-"
         dist = f"k1 {cam.dist[0]:+.3g}" if cam.has_distortion else "none"
         table.add_row(cam.name, _fmt_size(cam.size), str(len(src.frames)), str(len(src.masks) or "-"), str(len(src.images) or "-"), video, plate, dist)

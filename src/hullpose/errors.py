@@ -19,6 +19,11 @@ class CaptureError(HullposeError):
     """A capture folder is incomplete or inconsistent (frames, image sizes, unreadable files)."""
 
 
+class MissingFrameError(CaptureError):
+    """One camera lacks a frame the others have (a video that decodes fewer frames than it claims, a
+    missing or unreadable image): that frame is skipped, the run goes on."""
+
+
 class ReconstructionError(HullposeError):
     """A frame cannot be reconstructed (empty silhouette, disjoint frusta, empty hull)."""
 

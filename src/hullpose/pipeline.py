@@ -28,7 +28,7 @@ from hullpose.skeleton.medial import medial_points
 from hullpose.skeleton.thinning import thin_listed
 from hullpose.io.capture import Capture, open_capture
 from hullpose.hull.carving import visual_hull
-from hullpose.errors import CaptureError, HullposeError, ResumeError
+from hullpose.errors import CaptureError, HullposeError, MissingFrameError, ResumeError
 from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
 from hullpose.io.runlog import (
     TRACKING_KEY,
@@ -110,7 +110,7 @@ class FrameResult:
     """What the pipeline made of one frame."""
 
     frame: int
-    status: str  # "ok", "partial" or "failed"
+    status: str  # "ok", "partial", "failed", or "skipped" (a camera lacks the frame)
     reason: str = ""
     stage: str = ""
     keypoints: np.ndarray | None = None  # (18, 4): x, y, z, confidence
@@ -348,6 +348,9 @@ class Reconstructor:
             res.timings["registration"] = time.perf_counter() - t
             res.notes += reg.notes
             _registered(res, reg.keypoints, reg.reason)
+        except MissingFrameError as exc:  # a camera lacks this frame: skip it, the run goes on
+            res.status, res.stage, res.reason = "skipped", stage, str(exc)
+            res.notes.append("skipped: a camera lacks this frame")
         except HullposeError as exc:
             res.stage, res.reason = stage, str(exc)
         except Exception as exc:  # noqa: BLE001 -- one odd frame must not end a long run; the log keeps why

@@ -26,7 +26,7 @@ import numpy as np
 from hullpose.io.calibration import load_calibration
 from hullpose.io.cameras import CameraGroup
 from hullpose.io.location import local_path
-from hullpose.errors import CaptureError
+from hullpose.errors import CaptureError, MissingFrameError
 
 MASK_SUFFIXES = (".png", ".pbm", ".pgm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
@@ -91,36 +91,86 @@ def read_image(path: Path, *, grey: bool = False) -> np.ndarray:
 
 
 class VideoReader:
-    """Sequential reader of one video file; seeking backwards reopens, seeking forwards skips frames."""
+    """Sequential reader of one video file: decodes frame after frame, and never seeks in the container.
+
+    Seeking a long-GOP video (MP4 with B-frames) decodes from the previous key frame and is not frame-exact
+    in every demuxer, so a frame ahead is reached by decoding the frames before it (``grab`` without the
+    colour conversion), and one behind by reopening the file. Reading the next frame costs one decode.
+
+    The container's frame count (``frame_count``) is trusted only as a claim: AVI/XVID headers and MP4s cut
+    short say more frames than decode. Once decoding ends early, ``decoded`` holds the true count, and
+    asking for a frame at or past it raises :class:`~hullpose.errors.MissingFrameError`;
+    :meth:`count_frames` decodes the whole file to find it at once.
+    """
 
     def __init__(self, path: Path):
         self.path = Path(path)
-        self._cap = cv2.VideoCapture(str(self.path))
-        if not self._cap.isOpened():
-            raise CaptureError(f"{self.path}: unreadable video")
+        self._cap = self._open()
         self.fps = float(self._cap.get(cv2.CAP_PROP_FPS)) or None
-        self.frame_count = int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        self.frame_count = max(int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT)), 0)
         self.size = (int(self._cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(self._cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+        #: Frames that decode, once known (decoding ended before the container's count, or :meth:`count_frames`).
+        self.decoded: int | None = None
         self._next = 0
+
+    def _open(self) -> cv2.VideoCapture:
+        cap = cv2.VideoCapture(str(self.path))
+        if not cap.isOpened():
+            raise CaptureError(f"{self.path}: unreadable video")
+        return cap
+
+    def _rewind(self) -> None:
+        self._cap.release()
+        self._cap = self._open()
+        self._next = 0
+
+    def _ended(self, at: int) -> MissingFrameError:
+        """Decoding stopped at frame ``at``: remember the true count and say so."""
+        self.decoded = at if self.decoded is None else min(self.decoded, at)
+        return MissingFrameError(
+            f"{self.path}: frame {at} does not decode (the container says {self.frame_count} frames, {self.decoded} decode)"
+        )
 
     def read(self, index: int) -> np.ndarray:
         """The frame at ``index`` as RGB uint8."""
+        if index < 0:
+            raise CaptureError(f"{self.path}: no frame {index}")
+        if self.decoded is not None and index >= self.decoded:
+            raise MissingFrameError(f"{self.path}: frame {index} does not decode (the container says {self.frame_count} frames, {self.decoded} decode)")
         if index < self._next:
-            self._cap.release()
-            self._cap = cv2.VideoCapture(str(self.path))
-            self._next = 0
-        if index > self._next + 30:
-            self._cap.set(cv2.CAP_PROP_POS_FRAMES, index)
-            self._next = int(self._cap.get(cv2.CAP_PROP_POS_FRAMES))
+            self._rewind()
         while self._next < index:
             if not self._cap.grab():
-                break
+                raise self._ended(self._next)
             self._next += 1
         ok, img = self._cap.read()
         if not ok or img is None:
-            raise CaptureError(f"{self.path}: cannot read frame {index} (video has {self.frame_count} frames)")
+            raise self._ended(index)
         self._next = index + 1
-        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB, dst=img)  # in place: the decoder gave a fresh array
+
+    def frames(self, every: int = 1) -> Iterator[np.ndarray]:
+        """Every ``every``-th frame that decodes, from the start, as RGB uint8 (for background videos)."""
+        self._rewind()
+        while True:
+            take = self._next % every == 0
+            ok = self._cap.grab()
+            if ok and take:
+                ok, img = self._cap.retrieve()
+            if not ok:
+                self.decoded = self._next
+                return
+            self._next += 1
+            if take:
+                yield cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+    def count_frames(self) -> int:
+        """The number of frames that decode, by decoding them all (``grab``: no colour conversion)."""
+        self._rewind()
+        while self._cap.grab():
+            self._next += 1
+        self.decoded = self._next
+        return self.decoded
 
     def close(self) -> None:
         self._cap.release()
@@ -134,7 +184,10 @@ class CameraSource:
     masks: dict[int, Path] = field(default_factory=dict)
     images: dict[int, Path] = field(default_factory=dict)
     video: Path | None = None
+    #: Frames of the video: the container's count, or those that decode once counted (:meth:`Capture.count_video_frames`).
     video_frames: int = 0
+    #: The container's frame count (it may claim more frames than decode).
+    video_claimed: int = 0
     background: Path | None = None
 
     @property
@@ -188,14 +241,26 @@ class Capture:
         return sorted(common)
 
     def frame_report(self) -> list[str]:
-        """One line per camera whose frames differ from the others' (missing or extra), else empty."""
+        """One line per camera whose frames differ from the others' (missing or extra), and per video that
+        decodes fewer frames than its container says (once counted), else empty."""
         all_frames = set.union(*(s.frames for s in self.sources))
-        lines = []
+        lines = [
+            f"camera {s.name}: {s.video.name} decodes {s.video_frames} of the {s.video_claimed} frames its container says"
+            for s in self.sources
+            if s.video is not None and s.video_frames < s.video_claimed
+        ]
         for s in self.sources:
             missing = sorted(all_frames - s.frames)
             if missing:
                 lines.append(f"camera {s.name}: {len(missing)} frame(s) missing ({_ranges(missing)})")
         return lines
+
+    def count_video_frames(self) -> None:
+        """Count every video's frames by decoding them (a container may claim more): :attr:`frames` and
+        :meth:`frame_report` then know which frames each camera really has. Costs one decode per frame."""
+        for s in self.sources:
+            if s.video is not None:
+                s.video_frames = self._video(s).count_frames()
 
     # --- reading ----------------------------------------------------------------------------------------------
     def _video(self, src: CameraSource) -> VideoReader:
@@ -232,12 +297,7 @@ class Capture:
         if src.background is None:
             raise CaptureError(f"camera {src.name}: no background/<cam> clean plate")
         if src.background.suffix.lower() in VIDEO_SUFFIXES:
-            reader = VideoReader(src.background)
-            n = reader.frame_count
-            idx = np.unique(np.linspace(0, max(n - 1, 0), num=min(n, 25)).astype(int)) if n > 0 else [0]
-            stack = np.stack([reader.read(int(i)) for i in idx])
-            reader.close()
-            img = np.median(stack, axis=0).astype(np.uint8)
+            img = _median_frame(src.background)
         else:
             img = read_image(src.background)
         self._check_size(cam_index, img, src.background)
@@ -268,6 +328,24 @@ class Capture:
             raise CaptureError(f"{path}: image is {w}x{h} but the calibration of camera {cam.name} says {cam.size[0]}x{cam.size[1]}")
 
 
+#: At most about this many frames of a background video go into its per-pixel median.
+BACKGROUND_SAMPLES = 25
+
+
+def _median_frame(path: Path) -> np.ndarray:
+    """The per-pixel median of a background video's frames that decode (every k-th, about
+    :data:`BACKGROUND_SAMPLES` of them; the container's count may claim more than decode)."""
+    reader = VideoReader(path)
+    try:
+        every = max(1, -(-reader.frame_count // BACKGROUND_SAMPLES))
+        stack = list(reader.frames(every))
+    finally:
+        reader.close()
+    if not stack:
+        raise CaptureError(f"{path}: no frame of the background video decodes")
+    return np.median(np.stack(stack), axis=0).astype(np.uint8)
+
+
 def _ranges(values: list[int]) -> str:
     """Compact text for a sorted list of ints: ``0-4, 9``."""
     parts, start, prev = [], values[0], values[0]
@@ -281,12 +359,14 @@ def _ranges(values: list[int]) -> str:
     return ", ".join(parts[:6]) + (", ..." if len(parts) > 6 else "")
 
 
-def open_capture(root: Path | str, *, up: str = "+z", units: str = "m", strict_frames: bool = False) -> Capture:
+def open_capture(root: Path | str, *, up: str = "+z", units: str = "m", strict_frames: bool = False, count_frames: bool = False) -> Capture:
     """Open a capture folder (a path or a ``file://`` URL): read its calibration and index its per-camera files.
 
     Every calibrated camera must have masks, images or a video; image sizes are checked against the
     calibration on the first frame. With ``strict_frames`` unequal frame sets are an error, otherwise
     only frames common to all cameras are used (and :meth:`Capture.frame_report` says what is missing).
+    Videos' frame counts are their containers' unless ``count_frames`` (decode every frame to count them:
+    see :meth:`Capture.count_video_frames`); a frame that then does not decode is skipped by the pipeline.
     """
     root = local_path(root)  # a path, or a URL naming a local folder (file://)
     if not root.is_dir():
@@ -301,7 +381,7 @@ def open_capture(root: Path | str, *, up: str = "+z", units: str = "m", strict_f
         src.video = _find_file(root / "videos", cam.name, VIDEO_SUFFIXES)
         if src.video is not None:
             reader = VideoReader(src.video)
-            src.video_frames = reader.frame_count
+            src.video_frames = src.video_claimed = reader.frame_count
             fps = fps or reader.fps
             reader.close()
         src.background = _find_file(root / "background", cam.name, IMAGE_SUFFIXES + VIDEO_SUFFIXES)
@@ -312,6 +392,8 @@ def open_capture(root: Path | str, *, up: str = "+z", units: str = "m", strict_f
             )
         sources.append(src)
     cap = Capture(root, group, fmt, sources, fps)
+    if count_frames:
+        cap.count_video_frames()
     report = cap.frame_report()
     if report and strict_frames:
         raise CaptureError(f"{root}: cameras have unequal frames: " + "; ".join(report))
