@@ -37,7 +37,7 @@ from rich.text import Text
 import hullpose
 from hullpose.cluster import DEFAULT_BATCH_FRAMES
 from hullpose.io.capture import Capture, open_capture
-from hullpose.errors import HullposeError, ReconstructionError
+from hullpose.errors import HullposeError, MissingFrameError, ReconstructionError
 from hullpose.evaluation import evaluate_files, keypoint_errors
 from hullpose.pipeline import (
     FRAME_STAGES,
@@ -330,6 +330,22 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--frame", type=int, required=True, metavar="N", help="frame index")
     k.add_argument("-o", "--out", type=Path, required=True, metavar="FILE", help="output file: .ply or .npz")
     _add_hull_options(k, thinning=True)
+
+    m = add(
+        "masks", "write the silhouettes run would carve with, and a contact sheet per frame",
+        "Make each frame's silhouettes as 'run' would (given masks, or background subtraction with its confidence) "
+        "and write them as OUT/<cam>/<frame>.png (255 = person, 128 = unsure: the other cameras decide, 0 = background), "
+        "plus OUT/sheets/<frame>.jpg: every camera's image with the silhouettes outlined (green: person, yellow: unsure; "
+        "the masks themselves when the capture has no images).",
+    )  # fmt: skip
+    _add_capture_options(m)
+    m.add_argument("-o", "--out", type=Path, required=True, metavar="OUT", help="output folder (created)")
+    m.add_argument("--frames", metavar="START:STOP[:STEP]", default=None, help="frame indices, Python slice semantics, or one index N (default: all)")
+    m.add_argument(
+        "--silhouettes", choices=SILHOUETTE_SOURCES, default=PIPELINE_DEFAULTS["silhouettes"],
+        help="where silhouettes come from, as for run (default: %(default)s)",
+    )  # fmt: skip
+    _add_quiet_option(m)
 
     e = add(
         "eval", "compare a result with ground truth: MPJPE, PCK, presence, side swaps",
@@ -724,6 +740,59 @@ def cmd_skeleton(args, console: Console) -> int:
     return EXIT_OK
 
 
+def _sheet_tile(cap: Capture, cam: int, frame: int, strict: np.ndarray, loose: np.ndarray | None) -> np.ndarray:
+    """One camera's tile of a contact sheet: its image (or, without images, its mask in grey) outlined."""
+    from hullpose.io.overlay import outline_silhouette
+
+    if cap.has_images:
+        image = cap.read_image(cam, frame)
+    else:
+        image = np.repeat((strict.astype(np.uint8) * 160)[..., None], 3, axis=2)
+    return outline_silhouette(image, strict, loose)
+
+
+def cmd_masks(args, console: Console, err: Console) -> int:
+    import cv2
+
+    from hullpose.io.overlay import contact_sheet, silhouette_png
+
+    cap = _open(args)
+    frames = parse_frames(args.frames, cap.frames)
+    try:
+        rec = Reconstructor(cap, PipelineOptions(silhouettes=args.silhouettes))
+    except ValueError as exc:
+        raise HullposeError(str(exc)) from None
+    talk = _chatter(console, args.quiet)
+    talk.print(f"silhouettes: {SOURCE_NAMES[rec.source]}", highlight=False)
+    (args.out / "sheets").mkdir(parents=True, exist_ok=True)
+    for cam in cap.cameras:
+        (args.out / cam.name).mkdir(exist_ok=True)
+    skipped = 0
+    with _progress(talk) as progress:
+        task = progress.add_task("frames", total=len(frames), last="")
+        for f in frames:
+            try:
+                sil = rec.frame_silhouettes(f)
+            except MissingFrameError as exc:
+                _error(err, f"frame {f} skipped: {exc}")
+                skipped += 1
+                continue
+            loose = sil.loose or [None] * len(sil.masks)
+            tiles = []
+            for i, cam in enumerate(cap.cameras):
+                cv2.imwrite(str(args.out / cam.name / f"{f:06d}.png"), silhouette_png(sil.masks[i], loose[i]))
+                tiles.append(_sheet_tile(cap, i, f, sil.masks[i], loose[i]))
+            sheet = contact_sheet(tiles, [f"{cam.name}  frame {f}" for cam in cap.cameras])
+            cv2.imwrite(str(args.out / "sheets" / f"{f:06d}.jpg"), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+            progress.update(task, advance=1, last=f"frame {f}")
+    cap.close()
+    console.print(
+        f"wrote {len(frames) - skipped} frames of {len(cap.cameras)} cameras' silhouettes to {args.out}/<cam>/ and contact sheets to {args.out / 'sheets'}",
+        highlight=False, soft_wrap=True,
+    )  # fmt: skip
+    return EXIT_OK
+
+
 def cmd_eval(args, console: Console) -> int:
     result = args.result / "keypoints3d.json" if args.result.is_dir() else args.result
     gt = args.ground_truth
@@ -822,6 +891,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "export": lambda: cmd_export(args, console, err),
         "view": lambda: cmd_view(args, console, err),
         "overlay": lambda: cmd_overlay(args, console),
+        "masks": lambda: cmd_masks(args, console, err),
     }
     try:
         return commands[args.command]()

@@ -12,6 +12,7 @@ Results
     KEYPOINT_NAMES, BONES, write_keypoints, read_keypoints     the 18-keypoint ``keypoints3d.json``
     write_ply_mesh, write_ply_points, write_obj                hull meshes and skeleton point clouds
     draw_keypoints                                             the skeleton over a camera image
+    silhouette_png, outline_silhouette, contact_sheet          what ``hullpose masks`` writes
     runlog (module)                                            ``log.jsonl``: header, records' keypoints, reading back
 """
 
@@ -32,7 +33,7 @@ from hullpose.io.cameras import Camera, CameraGroup
 from hullpose.io.capture import Capture, open_capture
 from hullpose.io.keypoints import BONES, KEYPOINT_NAMES, read_keypoints, write_keypoints
 from hullpose.io.meshes import write_obj, write_ply_mesh, write_ply_points
-from hullpose.io.overlay import draw_keypoints
+from hullpose.io.overlay import contact_sheet, draw_keypoints, outline_silhouette, silhouette_png
 
 __all__ = [
     "BONES",
@@ -41,7 +42,10 @@ __all__ = [
     "CameraGroup",
     "Capture",
     "detect_format",
+    "contact_sheet",
     "draw_keypoints",
+    "outline_silhouette",
+    "silhouette_png",
     "load_calibration",
     "open_capture",
     "read_easymocap",

@@ -208,3 +208,37 @@ def render_overlays(
         write_png(path, picture)
         paths.append(path)
     return paths
+#: Values of the silhouette PNGs ``hullpose masks`` writes.
+MASK_PERSON, MASK_UNSURE, MASK_BACKGROUND = 255, 128, 0
+
+
+def silhouette_png(strict: np.ndarray, loose: np.ndarray | None = None) -> np.ndarray:
+    """One camera's silhouette as an 8-bit image: :data:`MASK_PERSON` where the person is (confidently),
+    :data:`MASK_UNSURE` where the camera is unsure and the other cameras decide (``loose`` only), else 0."""
+    out = np.zeros(strict.shape, np.uint8)
+    if loose is not None:
+        out[loose] = MASK_UNSURE
+    out[strict] = MASK_PERSON
+    return out
+
+
+def outline_silhouette(
+    image: np.ndarray, strict: np.ndarray, loose: np.ndarray | None = None, *, width: int = TILE_WIDTH, thickness: int = 2
+) -> np.ndarray:
+    """The RGB image scaled down to ``width`` pixels wide (as it is if narrower) with the silhouette's outline
+    drawn on it after scaling (lines keep their width): green around the person, yellow around what the
+    camera is unsure of (``loose``)."""
+    h, w = image.shape[:2]
+    size = (min(width, w), int(round(h * min(width, w) / w)))
+    out = np.ascontiguousarray(cv2.resize(image, size, interpolation=cv2.INTER_AREA) if size[0] < w else image.copy())
+    layers = ([(loose, (255, 220, 0))] if loose is not None else []) + [(strict, (40, 220, 60))]
+    for mask, colour in layers:
+        m8 = cv2.resize(np.ascontiguousarray(mask, np.uint8), size, interpolation=cv2.INTER_NEAREST)
+        contours, _ = cv2.findContours(m8, cv2.RETR_LIST, cv2.CHAIN_APPROX_SIMPLE)
+        cv2.drawContours(out, contours, -1, colour, thickness, cv2.LINE_AA)
+    return out
+
+
+def contact_sheet(pictures: list[np.ndarray], labels: list[str]) -> np.ndarray:
+    """The pictures (one per camera, e.g. :func:`outline_silhouette`'s) labelled and tiled (:func:`tile`)."""
+    return tile([label(p, text) for p, text in zip(pictures, labels)], max(p.shape[1] for p in pictures))
