@@ -33,7 +33,7 @@ from numba import njit, prange
 
 from hullpose.io.cameras import CameraGroup
 from hullpose.errors import ReconstructionError
-from hullpose.hull.silhouettes import close_gaps
+from hullpose.hull.silhouettes import close_gaps, grow
 from hullpose.hull.volume import DEFAULT_GRID_HEIGHT, Volume, bounding_box, bounding_box_fused, grid_for_box
 
 
@@ -149,7 +149,8 @@ def carve(
         min_views = C
     if not 1 <= min_views <= C:
         raise ValueError(f"min_views must be in 1..{C}, got {min_views}")
-    return _carve_weighted(list(cameras), masks, origin, voxel_size, shape, C - min_views, np.ones(C, np.int64), conservative, block, leaf)
+    none = np.full(C, -1, np.int64)
+    return _carve_weighted(list(cameras), masks, origin, voxel_size, shape, C - min_views, np.ones(C, np.int64), none, conservative, block, leaf)
 
 
 def carve_fused(
@@ -184,8 +185,10 @@ def carve_fused(
         raise ValueError(f"need one strict and one loose mask per camera: {C} cameras, {len(strict)} and {len(loose)} masks")
     if not 0 <= tolerance <= max(C - 2, 0):
         raise ValueError(f"tolerance must be in 0..{max(C - 2, 0)} for {C} cameras, got {tolerance}")
-    weight = np.concatenate([np.full(C, tolerance + 1, np.int64), np.ones(C, np.int64)])
-    return _carve_weighted(list(cameras) * 2, list(loose) + list(strict), origin, voxel_size, shape, tolerance, weight, conservative, 16, 2)
+    weight = np.concatenate([np.ones(C, np.int64), np.full(C, tolerance + 1, np.int64)])
+    # a strict hit is a loose hit (strict inside loose): the kernel then skips the loose test (bit masks: 64 cameras)
+    partner = np.concatenate([np.arange(C, 2 * C), np.full(C, -1)]).astype(np.int64) if 2 * C <= 64 else np.full(2 * C, -1, np.int64)
+    return _carve_weighted(list(cameras) * 2, list(strict) + list(loose), origin, voxel_size, shape, tolerance, weight, partner, conservative, 16, 2)
 
 
 def _carve_weighted(
@@ -196,12 +199,14 @@ def _carve_weighted(
     shape: tuple[int, int, int],
     allowed_misses: int,
     weight: np.ndarray,
+    partner: np.ndarray,
     conservative: bool,
     block: int,
     leaf: int,
 ) -> np.ndarray:
     """:func:`carve` with a weight per camera's miss: a voxel survives when its weighted misses are at most
-    ``allowed_misses`` and at least two silhouettes hold it."""
+    ``allowed_misses`` and at least two silhouettes hold it. ``partner[c]`` (or -1): a camera whose
+    silhouette holds camera c's, so that c's hit is its partner's too and the box kernel skips that test."""
     sizes = np.array([[m.shape[1], m.shape[0]] for m in masks], np.int64)
     intr = np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1], c.K[1, 2]] for c in cameras])
     dist = np.array([c.dist for c in cameras])
@@ -213,7 +218,7 @@ def _carve_weighted(
     z_floor = _depth_floors(tx, ty, tz)
     windows = _grid_windows(tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, sizes, radius)
     stack, offsets, crop_sizes = _crop_masks(masks, windows)
-    weight = np.ascontiguousarray(weight, np.int64)
+    weight, partner = np.ascontiguousarray(weight, np.int64), np.ascontiguousarray(partner, np.int64)
     if block <= 1 and not conservative:
         return _carve_centres(tx, ty, tz, intr, dist, has_dist, stack, offsets, crop_sizes, sizes, allowed_misses, weight)
     integral = _integral_images(stack, crop_sizes)
@@ -221,7 +226,7 @@ def _carve_weighted(
         return _carve_footprint(tx, ty, tz, intr, dist, has_dist, integral, offsets, crop_sizes, sizes, allowed_misses, radius, weight)
     return _carve_blocks(
         tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, stack, integral, offsets, crop_sizes, sizes, allowed_misses,
-        radius, block, leaf, weight,
+        radius, block, leaf, weight, partner,
     )
 
 
@@ -587,7 +592,7 @@ def _grid_windows(tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_
 @njit(cache=True, parallel=True)
 def _carve_blocks(
     tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, masks, integral, offsets, crop_sizes, sizes, allowed_misses, radius,
-    block, leaf, weight,
+    block, leaf, weight, partner,
 ):  # pragma: no cover
     """Carving decided a box at a time where the boxes' footprints allow, refined by halving.
 
@@ -643,8 +648,12 @@ def _carve_blocks(
                     for q in range(n):
                         order[q] = cams[top, q]
                 else:
+                    known = 0  # bit c: camera c's partner hit, so c hits too (not tested)
                     for q in range(ncam[top]):
                         c = cams[top, q]
+                        if (known >> c) & 1:
+                            h += 1
+                            continue
                         state, f = _box_state(
                             tx, ty, tz, z_floor, c, i0, i1 - 1, j0, j1 - 1, k0, k1 - 1, intr, dist, has_dist, r_safe, curv, curv_dr,
                             integral, offsets, crop_sizes, sizes, radius,
@@ -655,6 +664,8 @@ def _carve_blocks(
                                 break
                         elif state == _HIT:
                             h += 1
+                            if partner[c] >= 0:
+                                known |= 1 << partner[c]
                         elif state == _UNKNOWN:
                             p = n  # insertion by increasing silhouette fraction
                             while p > 0 and fill[p - 1] > f:
@@ -693,8 +704,12 @@ def _carve_blocks(
                         for k in range(k0, k1):
                             vm = m
                             vh = h
+                            known = 0
                             for q in range(n):
                                 c = order[q]
+                                if (known >> c) & 1:
+                                    vh += 1
+                                    continue
                                 xc0 = row[q, 0] + tz[c, k, 0]
                                 xc1 = row[q, 1] + tz[c, k, 1]
                                 xc2 = row[q, 2] + tz[c, k, 2]
@@ -706,6 +721,8 @@ def _carve_blocks(
                                     t = _centre_test(xc0, xc1, xc2, intr, dist, has_dist, masks, offsets, crop_sizes, sizes, c)
                                 if t == _HIT:
                                     vh += 1
+                                    if partner[c] >= 0:
+                                        known |= 1 << partner[c]
                                     continue
                                 if t == _UNSEEN:
                                     continue
@@ -730,6 +747,7 @@ def visual_hull(
     loose: Sequence[np.ndarray] | None = None,
     loose_rects: Sequence[tuple[int, int, int, int]] | None = None,
     tolerance: int = 1,
+    loose_margin: int = 0,
 ) -> Volume:
     """The visual hull of one frame on the adaptive grid of section 4.1 of the reference method.
 
@@ -771,6 +789,8 @@ def visual_hull(
         masks = [m if done[i] >= radii[i] else close_gaps(m, radii[i], None if rects is None else rects[i]) for i, m in enumerate(masks)]
         if loose is not None:  # a closing is increasing: strict stays inside loose
             loose = [close_gaps(m, radii[i], None if loose_rects is None else loose_rects[i]) for i, m in enumerate(loose)]
+    if loose is not None and loose_margin > 0:
+        loose = [grow(m, loose_margin) for m in loose]
     if loose is not None:
         occ = carve_fused(cameras, masks, loose, origin, voxel, shape, tolerance=tol, conservative=conservative)
     else:

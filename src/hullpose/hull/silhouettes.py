@@ -171,6 +171,22 @@ def close_gaps(mask: np.ndarray, radius: int, rect: Rect | None = None) -> np.nd
     return _close_within(mask, radius + 1, lambda crop: cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(radius)), rect)
 
 
+def grow(mask: np.ndarray, radius: int, rect: Rect | None = None) -> np.ndarray:
+    """``mask`` (a new bool array) dilated by a disk of ``radius`` pixels, computed on its bounding
+    rectangle padded by the radius."""
+    m = np.ascontiguousarray(mask, bool)
+    if radius <= 0:
+        return m.copy()
+    x, y, w, h = bounding_rect(m) if rect is None else rect
+    if w == 0 or h == 0:
+        return m.copy()
+    H, W = m.shape
+    x0, y0, x1, y1 = max(x - radius, 0), max(y - radius, 0), min(x + w + radius, W), min(y + h + radius, H)
+    out = np.zeros(m.shape, bool)
+    out[y0:y1, x0:x1] = cv2.dilate(m[y0:y1, x0:x1].view(np.uint8), _disk(radius)).view(bool)
+    return out
+
+
 def boundary_roughness(mask: np.ndarray, rect: Rect | None = None) -> float:
     """Share of a silhouette's boundary pixels that a 1-pixel opening and closing changes (0 for no silhouette).
 
@@ -362,11 +378,19 @@ def subtract_confident(
 
 
 def hysteresis_silhouette(weak: np.ndarray, strict: np.ndarray, params: SubtractionParams = SubtractionParams()) -> np.ndarray:
-    """The regions of ``weak | strict`` (after a 1-pixel opening of ``weak`` against isolated noise pixels
-    and a closing) that hold a strict pixel, with small enclosed holes filled: bool (H, W), ``strict`` inside."""
+    """The regions of ``weak | strict`` (after a 1-pixel opening of ``weak`` against isolated noise pixels, a
+    closing, and the strict silhouette's ``boundary_erode``) that hold a strict pixel, with small enclosed
+    holes filled: bool (H, W), ``strict`` inside.
+
+    The erosion matters: without it every camera's loose outline is a mixed pixel or two wider than its
+    strict one, and the hull, which lets one camera be unsure, grows by that much all round (hull IoU with
+    the masks' hull 0.896 and 0.908 on raise_hands_rgb and wave_video, 0.913 and 0.924 with it), enough to
+    lose a hand when the calibration is 2 px off (benchmarks/bench_calibration.py)."""
     k = _disk(max(params.morph_radius, 1))
     m = cv2.morphologyEx(np.ascontiguousarray(weak, bool).view(np.uint8), cv2.MORPH_OPEN, k)
     m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k)
+    if params.boundary_erode > 0:  # mixed boundary pixels, as for the strict silhouette
+        m = cv2.erode(m, _disk(params.boundary_erode))
     strict = np.ascontiguousarray(strict, bool)
     m |= strict.view(np.uint8)
     n, labels = cv2.connectedComponents(m, connectivity=8)

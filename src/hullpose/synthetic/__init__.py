@@ -10,6 +10,7 @@ Motions (``motions``)
     walk_speed                           the walk's forward speed
 Cameras (``cameras``)
     ring_cameras                         calibrated cameras on a ring, focal length fitted to the volume
+    perturb_cameras, reprojection_rms    extrinsics wrong by a given RMS reprojection error (seeded)
 Rendering (``renderer``, over the ray caster ``raycast`` and the textured ``room``)
     render_masks                         exact silhouettes: a pixel is on iff its ray hits the body
     render_rgb, render_background        shaded frames in a textured room; the clean plates
@@ -27,7 +28,7 @@ from hullpose.synthetic.body import (
     default_pose,
     pose_keypoints,
 )
-from hullpose.synthetic.cameras import ring_cameras
+from hullpose.synthetic.cameras import perturb_cameras, reprojection_rms, ring_cameras
 from hullpose.synthetic.motions import MOTIONS, motion_pose, walk_speed
 from hullpose.synthetic.renderer import render_background, render_masks, render_rgb
 from hullpose.synthetic.writer import write_capture
@@ -46,6 +47,8 @@ __all__ = [
     "motion_pose",
     "walk_speed",
     "ring_cameras",
+    "perturb_cameras",
+    "reprojection_rms",
     "render_masks",
     "render_rgb",
     "render_background",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
+import cv2
 import numpy as np
 from numba import njit
 
@@ -147,3 +148,39 @@ def _undistort_normalized(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray) -> t
     d[: len(dist)] = dist
     _undistort_kernel(np.ravel(xd).astype(np.float64), np.ravel(yd).astype(np.float64), d, out)
     return out[:, 0].reshape(shape), out[:, 1].reshape(shape)
+
+
+def reprojection_rms(a: Camera, b: Camera, points: np.ndarray) -> float:
+    """RMS distance (pixels) between the projections of world points (N, 3) through two cameras."""
+    d = a.project(points) - b.project(points)
+    return float(np.sqrt(np.nanmean(np.sum(d * d, axis=1))))
+
+
+def perturb_cameras(
+    cameras: list[Camera], points: np.ndarray, *, rms_px: float = 2.0, mm_per_mrad: float = 1.0, seed: int = 0, units_per_mm: float = 1e-3
+) -> list[Camera]:
+    """Copies of ``cameras`` with their extrinsics wrong by a random rotation (about a random axis) and a
+    random translation, scaled per camera so that ``points`` (N, 3, e.g. the ground-truth keypoints)
+    reproject ``rms_px`` pixels RMS from where the exact camera puts them: the calibration error of a real
+    rig. ``mm_per_mrad``: the translation's size (mm) per mrad of rotation; ``units_per_mm``: world units
+    per millimetre (1e-3 for metres). Seeded, so a benchmark row can be rerun.
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    for cam in cameras:
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        shift = rng.normal(size=3)
+        shift /= np.linalg.norm(shift)
+
+        def moved(scale: float) -> Camera:
+            R = cv2.Rodrigues(axis * 1e-3 * scale)[0] @ cam.R
+            t = cam.t + shift * mm_per_mrad * units_per_mm * scale
+            return Camera(cam.name, cam.K.copy(), cam.dist.copy(), R, t, cam.size)
+
+        scale = 1.0
+        for _ in range(3):  # the error is nearly linear in the scale: a few secant steps hit it
+            err = reprojection_rms(cam, moved(scale), points)
+            scale *= rms_px / max(err, 1e-12)
+        out.append(moved(scale))
+    return out

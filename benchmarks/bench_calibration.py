@@ -1,0 +1,87 @@
+"""MPJPE with a calibration that is a little wrong: every camera's extrinsics perturbed so that the ground
+truth reprojects ``--rms`` pixels RMS (default 2) from where the exact calibration puts it (a random rotation
+of a few mrad and translation of a few mm per camera, seeded: :func:`hullpose.synthetic.perturb_cameras`).
+
+For each capture (every ``--step``-th frame; silhouettes as ``run`` makes them, or from the images with
+``name:subtract``): MPJPE with the exact calibration, then with each seed's perturbed one, carving with
+every camera and with all but one (``--min-views N-1``, or for image silhouettes the unsure-camera tolerance
+the confident hull already has).
+
+    python benchmarks/bench_calibration.py [--captures walk,raise_hands_rgb:subtract] [--seeds 0,1,2] [--rms 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from hullpose.evaluation import evaluate_arrays
+from hullpose.io.cameras import CameraGroup
+from hullpose.io.capture import open_capture
+from hullpose.io.keypoints import KEYPOINT_NAMES, read_keypoints
+from hullpose.pipeline import PipelineOptions, Reconstructor
+from hullpose.synthetic import perturb_cameras, reprojection_rms
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+def mpjpe(cap, options: PipelineOptions, frames: list[int], gt: np.ndarray) -> tuple[float, float]:
+    """MPJPE (mm) and presence of the per-frame keypoints."""
+    rec = Reconstructor(cap, options)
+    pred = []
+    for f in frames:
+        kp = rec.keypoints(f).keypoints
+        if kp is None:
+            kp = np.full((len(KEYPOINT_NAMES), 4), np.nan)
+            kp[:, 3] = 0
+        pred.append(kp)
+    ev = evaluate_arrays(np.stack(pred), gt)
+    return ev.mpjpe_mm, ev.presence
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--captures", default="walk,kick,raise_hands_rgb,raise_hands_rgb:subtract")
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--rms", type=float, default=2.0, help="RMS reprojection error, pixels (default: %(default)s)")
+    ap.add_argument("--step", type=int, default=3)
+    args = ap.parse_args(argv)
+    if not SHARED.is_dir():
+        print(f"skipped: {SHARED} not found (the shared captures are needed)")
+        return 0
+    seeds = [int(s) for s in args.seeds.split(",")]
+    print("| capture | silhouettes | calibration | RMS px | rotation mrad (mean) | translation mm (mean) | MPJPE mm, all views | MPJPE mm, N-1 views | presence % |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for spec in args.captures.split(","):
+        name, _, source = spec.partition(":")
+        source = source or "auto"
+        cap = open_capture(SHARED / name)
+        frames = cap.frames[:: args.step]
+        gf, gk, _ = read_keypoints(SHARED / name / "gt" / "keypoints3d.json")
+        gi = {f: i for i, f in enumerate(gf)}
+        gt = gk[[gi[f] for f in frames]]
+        pts = gk.reshape(-1, 3)
+        n = len(cap.cameras)
+        exact = list(cap.cameras)
+        image_source = source in ("subtract", "adaptive")
+        base = PipelineOptions(silhouettes=source)
+        # image silhouettes: the confident hull already lets one unsure camera be outvoted; N-1 is for masks
+        loose = base if image_source else dataclasses.replace(base, min_views=n - 1)
+        for label, cams in [("exact", exact)] + [(f"perturbed, seed {s}", perturb_cameras(exact, pts, rms_px=args.rms, seed=s)) for s in seeds]:
+            cap.cameras = CameraGroup(cams, up=cap.cameras.up, units=cap.cameras.units)
+            rms = np.sqrt(np.mean([reprojection_rms(a, b, pts) ** 2 for a, b in zip(exact, cams)]))
+            rot = np.mean([np.arccos(np.clip((np.trace(a.R.T @ b.R) - 1) / 2, -1, 1)) * 1e3 for a, b in zip(exact, cams)])
+            shift = np.mean([np.linalg.norm(a.t - b.t) * 1e3 for a, b in zip(exact, cams)])  # |t' - t|: the centres move more (rotation x distance)
+            m_all, pres = mpjpe(cap, base, frames, gt)
+            m_tol = m_all if image_source else mpjpe(cap, loose, frames, gt)[0]
+            print(f"| {name} | {source} | {label} | {rms:.2f} | {rot:.2f} | {shift:.1f} | {m_all:.1f} | {m_tol:.1f} | {100 * pres:.1f} |", flush=True)
+        cap.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
