@@ -87,9 +87,6 @@ class PipelineOptions:
     #: background carves; see :func:`hullpose.hull.carving.carve_fused`). None: carve with the confident
     #: silhouettes alone, as from given masks.
     unsure_views: int | None = 1
-    #: Pixels around each camera's unsure silhouette that are not confident background either (only with
-    #: ``unsure_views``): the margin a calibration's reprojection error needs.
-    unsure_margin_px: int = 0
 
     def __post_init__(self) -> None:
         if self.silhouettes not in SILHOUETTE_SOURCES:
@@ -308,7 +305,6 @@ class Reconstructor:
             loose=loose,
             loose_rects=loose_rects,
             tolerance=o.unsure_views or 0,
-            loose_margin=o.unsure_margin_px,
         )
 
     def frame_hull(self, frame: int) -> Volume:

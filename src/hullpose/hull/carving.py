@@ -33,7 +33,7 @@ from numba import njit, prange
 
 from hullpose.io.cameras import CameraGroup
 from hullpose.errors import ReconstructionError
-from hullpose.hull.silhouettes import close_gaps, grow
+from hullpose.hull.silhouettes import close_gaps
 from hullpose.hull.volume import DEFAULT_GRID_HEIGHT, Volume, bounding_box, bounding_box_fused, grid_for_box
 
 
@@ -747,7 +747,6 @@ def visual_hull(
     loose: Sequence[np.ndarray] | None = None,
     loose_rects: Sequence[tuple[int, int, int, int]] | None = None,
     tolerance: int = 1,
-    loose_margin: int = 0,
 ) -> Volume:
     """The visual hull of one frame on the adaptive grid of section 4.1 of the reference method.
 
@@ -789,8 +788,6 @@ def visual_hull(
         masks = [m if done[i] >= radii[i] else close_gaps(m, radii[i], None if rects is None else rects[i]) for i, m in enumerate(masks)]
         if loose is not None:  # a closing is increasing: strict stays inside loose
             loose = [close_gaps(m, radii[i], None if loose_rects is None else loose_rects[i]) for i, m in enumerate(loose)]
-    if loose is not None and loose_margin > 0:
-        loose = [grow(m, loose_margin) for m in loose]
     if loose is not None:
         occ = carve_fused(cameras, masks, loose, origin, voxel, shape, tolerance=tol, conservative=conservative)
     else:

@@ -171,22 +171,6 @@ def close_gaps(mask: np.ndarray, radius: int, rect: Rect | None = None) -> np.nd
     return _close_within(mask, radius + 1, lambda crop: cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(radius)), rect)
 
 
-def grow(mask: np.ndarray, radius: int, rect: Rect | None = None) -> np.ndarray:
-    """``mask`` (a new bool array) dilated by a disk of ``radius`` pixels, computed on its bounding
-    rectangle padded by the radius."""
-    m = np.ascontiguousarray(mask, bool)
-    if radius <= 0:
-        return m.copy()
-    x, y, w, h = bounding_rect(m) if rect is None else rect
-    if w == 0 or h == 0:
-        return m.copy()
-    H, W = m.shape
-    x0, y0, x1, y1 = max(x - radius, 0), max(y - radius, 0), min(x + w + radius, W), min(y + h + radius, H)
-    out = np.zeros(m.shape, bool)
-    out[y0:y1, x0:x1] = cv2.dilate(m[y0:y1, x0:x1].view(np.uint8), _disk(radius)).view(bool)
-    return out
-
-
 def boundary_roughness(mask: np.ndarray, rect: Rect | None = None) -> float:
     """Share of a silhouette's boundary pixels that a 1-pixel opening and closing changes (0 for no silhouette).
 
