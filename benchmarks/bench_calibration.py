@@ -67,8 +67,10 @@ def main(argv: list[str] | None = None) -> int:
         pts = gk.reshape(-1, 3)
         n = len(cap.cameras)
         exact = list(cap.cameras)
-        image_source = source in ("subtract", "adaptive")
         base = PipelineOptions(silhouettes=source)
+        used = Reconstructor(cap, base).source
+        image_source = used in ("subtract", "adaptive")
+        source = "masks" if used == "mask" else used
         # image silhouettes: the confident hull already lets one unsure camera be outvoted; N-1 is for masks
         loose = base if image_source else dataclasses.replace(base, min_views=n - 1)
         for label, cams in [("exact", exact)] + [(f"perturbed, seed {s}", perturb_cameras(exact, pts, rms_px=args.rms, seed=s)) for s in seeds]:

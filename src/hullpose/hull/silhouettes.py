@@ -5,6 +5,10 @@ each pixel's colour ``I`` is compared with the plate's ``B`` as a brightness rat
 chromaticity distortion ``|I - a B|``. A cast shadow darkens the floor (``a < 1``) but keeps its colour
 direction (small distortion), so it stays background; a person changes the colour direction or the
 brightness a lot. A global gain (camera auto-exposure) is estimated first and divided out.
+
+Silhouettes made from images also say where the camera is unsure (:func:`subtract_confident`,
+:meth:`AdaptiveBackground.apply_confident`): a visual hull is an intersection, so those pixels are left
+for the other cameras to decide (:func:`hullpose.hull.carving.carve_fused`) rather than carved.
 """
 
 from __future__ import annotations
