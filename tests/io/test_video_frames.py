@@ -139,7 +139,7 @@ def test_info_reports_the_frames_a_video_lacks(short_video_capture, capsys):
 def test_run_skips_a_frame_one_camera_lacks_with_a_note(short_video_capture, tmp_path):
     cap = open_capture(short_video_capture)  # the container's counts are trusted: the last frame is attempted
     assert cap.frames == list(range(CAPTURE_FRAMES))
-    results = run_capture(cap, tmp_path / "out", options=PipelineOptions(grid_height=64))
+    results = run_capture(cap, tmp_path / "out", options=PipelineOptions(grid_height=64)).results
     assert [r.status for r in results][-1] == "skipped"
     assert all(r.status in ("ok", "partial") for r in results[:-1])
     records = [json.loads(line) for line in (tmp_path / "out" / "log.jsonl").read_text().splitlines()[1:]]

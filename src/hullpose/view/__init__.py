@@ -100,7 +100,7 @@ def hull_points(capture: Path, frames: list[int], grid_height: int, up: str, uni
     out: list[np.ndarray | None] = []
     for f in frames:
         try:
-            hull = rec.hull(*rec.silhouettes_and_closing(f))
+            hull = rec.frame_hull(f)  # as run carves it (image silhouettes with their confidence)
         except HullposeError:
             out.append(None)
             continue
