@@ -17,6 +17,7 @@ grid), MPJPE, presence, and the median time per image of the silhouettes (decodi
 of the hull.
 
     python benchmarks/bench_rgb_hull.py [--step 3] [--captures raise_hands_rgb,wave_video] [--sources plate,plate-hard,video,adaptive]
+    python benchmarks/bench_rgb_hull.py --hull-timing      # the hull stage alone, masks against images, interleaved
 """
 
 from __future__ import annotations
@@ -134,15 +135,47 @@ def reference(root: Path, frames: list[int], grid: int) -> tuple[dict, dict]:
     return hulls, row
 
 
+def hull_timing(root: Path, frames: list[int], grid: int, repeats: int = 5) -> tuple[float, float, float]:
+    """Median ms of the hull stage alone (:meth:`Reconstructor.hull`) on the same frames, interleaved: from the
+    given masks, from the plate subtraction with its confidence, and from the same silhouettes carved hard."""
+    cap = open_capture(root)
+    masks = Reconstructor(cap, PipelineOptions(grid_height=grid, silhouettes="mask"))
+    rgb = Reconstructor(cap, PipelineOptions(grid_height=grid, silhouettes="subtract"))
+    sil = {f: (masks.frame_silhouettes(f), rgb.frame_silhouettes(f)) for f in frames}
+    t = {"mask": [], "confident": [], "hard": []}
+    for _ in range(repeats):
+        for m, s in sil.values():
+            for key, call in (
+                ("mask", lambda: masks.hull(m.masks, m.closed_px, m.rects)),
+                ("confident", lambda: rgb.hull(s.masks, s.closed_px, s.rects, s.loose, s.loose_rects)),
+                ("hard", lambda: rgb.hull(s.masks, s.closed_px, s.rects)),
+            ):
+                t0 = time.perf_counter()
+                call()
+                t[key].append(time.perf_counter() - t0)
+    cap.close()
+    return tuple(1e3 * float(np.median(t[k])) for k in ("mask", "confident", "hard"))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--step", type=int, default=3, help="every STEP-th frame (default: %(default)s)")
     ap.add_argument("--captures", default="raise_hands_rgb,wave_video", help="comma-separated shared RGB captures")
     ap.add_argument("--sources", default=",".join(SOURCES), help=f"comma-separated, of {', '.join(SOURCES)}")
     ap.add_argument("--grid-height", type=int, default=PipelineOptions().grid_height)
+    ap.add_argument("--hull-timing", action="store_true", help="only time the hull stage (3 frames, 5 rounds, interleaved)")
     args = ap.parse_args(argv)
     if not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
+        return 0
+    if args.hull_timing:
+        print("| capture | hull ms, given masks | image silhouettes with confidence | the same, hard |")
+        print("|---|---|---|---|")
+        for name in args.captures.split(","):
+            frames = open_capture(SHARED / name).frames
+            picked = [frames[len(frames) // 6], frames[len(frames) // 2], frames[5 * len(frames) // 6]]
+            ms = hull_timing(SHARED / name, picked, args.grid_height)
+            print(f"| {name} | {ms[0]:.1f} | {ms[1]:.1f} | {ms[2]:.1f} |", flush=True)
         return 0
     sources = args.sources.split(",")
     unknown = set(sources) - set(SOURCES)
