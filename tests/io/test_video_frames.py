@@ -142,7 +142,8 @@ def test_run_skips_a_frame_one_camera_lacks_with_a_note(short_video_capture, tmp
     results = run_capture(cap, tmp_path / "out", options=PipelineOptions(grid_height=64)).results
     assert [r.status for r in results][-1] == "skipped"
     assert all(r.status in ("ok", "partial") for r in results[:-1])
-    records = [json.loads(line) for line in (tmp_path / "out" / "log.jsonl").read_text().splitlines()[1:]]
+    lines = [json.loads(line) for line in (tmp_path / "out" / "log.jsonl").read_text().splitlines()[1:]]
+    records = [r for r in lines if "frame" in r]  # (a tracked run ends with its tracking record)
     last = records[-1]
     assert last["status"] == "skipped" and "02.avi" in last["reason"] and "does not decode" in last["reason"]
     assert "skipped: a camera lacks this frame" in last["notes"]
