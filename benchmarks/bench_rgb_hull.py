@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 
 from hullpose.evaluation import evaluate_arrays
-from hullpose.hull.silhouettes import iou
+from hullpose.hull.silhouettes import SubtractionParams, iou
 from hullpose.hull.volume import Volume
 from hullpose.io.capture import open_capture
 from hullpose.io.keypoints import KEYPOINT_NAMES, read_keypoints
@@ -72,10 +72,10 @@ def background_video_copy(root: Path, tmp: Path, frames: int = 15, sigma: float 
     return dst
 
 
-def _options(source: str, grid: int) -> PipelineOptions:
+def _options(source: str, grid: int, subtraction: SubtractionParams = SubtractionParams()) -> PipelineOptions:
     if source == "adaptive":
-        return PipelineOptions(grid_height=grid, silhouettes="adaptive")
-    return PipelineOptions(grid_height=grid, silhouettes="subtract", unsure_views=None if source == "plate-hard" else 1)
+        return PipelineOptions(grid_height=grid, silhouettes="adaptive", subtraction=subtraction)
+    return PipelineOptions(grid_height=grid, silhouettes="subtract", unsure_views=None if source == "plate-hard" else 1, subtraction=subtraction)
 
 
 def _missing() -> np.ndarray:
@@ -84,10 +84,10 @@ def _missing() -> np.ndarray:
     return kp
 
 
-def measure(root: Path, source: str, frames: list[int], ref_hulls: dict, grid: int) -> dict:
+def measure(root: Path, source: str, frames: list[int], ref_hulls: dict, grid: int, subtraction: SubtractionParams) -> dict:
     """One capture with one background source: the row's numbers."""
     cap = open_capture(root)
-    rec = Reconstructor(cap, _options(source, grid))
+    rec = Reconstructor(cap, _options(source, grid, subtraction))
     rec.frame_silhouettes(frames[0])  # warm-up: plates / models, numba compilation
     sil_iou, agree, preds, sil_ms, hull_ms, head = [], [], [], [], [], []
     for f in frames:
@@ -164,7 +164,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sources", default=",".join(SOURCES), help=f"comma-separated, of {', '.join(SOURCES)}")
     ap.add_argument("--grid-height", type=int, default=PipelineOptions().grid_height)
     ap.add_argument("--hull-timing", action="store_true", help="only time the hull stage (3 frames, 5 rounds, interleaved)")
+    ap.add_argument(
+        "--max-brightness", type=float, default=SubtractionParams().max_brightness,
+        help="brightness ratio above which a pixel is the person (default: %(default)s); e.g. 1.05: any brightening",
+    )  # fmt: skip
     args = ap.parse_args(argv)
+    subtraction = SubtractionParams(max_brightness=args.max_brightness)
     if not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
         return 0
@@ -191,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
             rows = [("given masks", row)]
             for source in sources:
                 where = background_video_copy(root, Path(tmp)) if source == "video" else root
-                rows.append((source, measure(where, source, frames, hulls, args.grid_height)))
+                rows.append((source, measure(where, source, frames, hulls, args.grid_height, subtraction)))
                 if source == "video":
                     shutil.rmtree(where)
             for label, r in rows:
