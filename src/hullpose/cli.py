@@ -516,9 +516,8 @@ def summarize_tracking(run: CaptureRun, console: Console) -> None:
 def summarize(results: Sequence[FrameResult], console: Console) -> None:
     """Frame counts, median time per stage, and the reasons frames failed."""
     counts = Counter(r.status for r in results)
-    skipped = f" | skipped {counts['skipped']} (a camera lacks them: see log.jsonl)" if counts.get("skipped") else ""
     console.print(
-        f"frames: {len(results)} | ok {counts.get('ok', 0)} | partial {counts.get('partial', 0)} | failed {counts.get('failed', 0)}{skipped}"
+        f"frames: {len(results)} | ok {counts.get('ok', 0)} | partial {counts.get('partial', 0)} | failed {counts.get('failed', 0)}"
     )
     stages = [*FRAME_STAGES, "total"]
     seen = [s for s in stages if any(s in r.timings for r in results)]

@@ -21,7 +21,7 @@ class CaptureError(HullposeError):
 
 class MissingFrameError(CaptureError):
     """One camera lacks a frame the others have (a video that decodes fewer frames than it claims, a
-    missing or unreadable image): that frame is skipped, the run goes on."""
+    missing or unreadable image): that frame fails with a note that it was skipped, the run goes on."""
 
 
 class ReconstructionError(HullposeError):

@@ -110,7 +110,7 @@ class FrameResult:
     """What the pipeline made of one frame."""
 
     frame: int
-    status: str  # "ok", "partial", "failed", or "skipped" (a camera lacks the frame)
+    status: str  # "ok", "partial" or "failed"
     reason: str = ""
     stage: str = ""
     keypoints: np.ndarray | None = None  # (18, 4): x, y, z, confidence
@@ -348,8 +348,8 @@ class Reconstructor:
             res.timings["registration"] = time.perf_counter() - t
             res.notes += reg.notes
             _registered(res, reg.keypoints, reg.reason)
-        except MissingFrameError as exc:  # a camera lacks this frame: skip it, the run goes on
-            res.status, res.stage, res.reason = "skipped", stage, str(exc)
+        except MissingFrameError as exc:  # a camera lacks this frame: it is skipped (failed, with a note), the run goes on
+            res.stage, res.reason = stage, str(exc)
             res.notes.append("skipped: a camera lacks this frame")
         except HullposeError as exc:
             res.stage, res.reason = stage, str(exc)

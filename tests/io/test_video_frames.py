@@ -1,5 +1,5 @@
 """Real video files: containers that claim more frames than decode, a sequential reader that never seeks,
-a camera that lacks frames (reported by ``hullpose info``, skipped by ``run`` with a note, never fatal)."""
+a camera that lacks frames (reported by ``hullpose info``; ``run`` skips them with a note and goes on)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import CAPTURE_CAMERAS, CAPTURE_FRAMES, CAPTURE_SIZE
-from hullpose.cli import EXIT_OK, main
+from hullpose.cli import EXIT_FRAMES_FAILED, EXIT_OK, main
 from hullpose.errors import MissingFrameError
 from hullpose.io.capture import VideoReader, open_capture, read_image
 from hullpose.pipeline import PipelineOptions, run_capture
@@ -63,7 +63,7 @@ def test_a_cut_avi_claims_more_frames_than_decode(tmp_path):
     assert n == 8
     for f in range(n):  # every frame that decodes is the right one, read in order
         assert abs(_grey(reader.read(f)) - (20 + 20 * f)) < 6
-    with pytest.raises(MissingFrameError, match=rf"frame {n} does not decode \(the container says 10 frames, {n} decode\)"):
+    with pytest.raises(MissingFrameError, match=rf"cannot read frame {n}: it does not decode \(the container says 10 frames, {n} decode\)"):
         reader.read(n)
     assert abs(_grey(reader.read(1)) - 40) < 6  # backwards: reopened, still exact
     reader.close()
@@ -140,19 +140,20 @@ def test_run_skips_a_frame_one_camera_lacks_with_a_note(short_video_capture, tmp
     cap = open_capture(short_video_capture)  # the container's counts are trusted: the last frame is attempted
     assert cap.frames == list(range(CAPTURE_FRAMES))
     results = run_capture(cap, tmp_path / "out", options=PipelineOptions(grid_height=64)).results
-    assert [r.status for r in results][-1] == "skipped"
+    assert [r.status for r in results][-1] == "failed"
     assert all(r.status in ("ok", "partial") for r in results[:-1])
     lines = [json.loads(line) for line in (tmp_path / "out" / "log.jsonl").read_text().splitlines()[1:]]
     records = [r for r in lines if "frame" in r]  # (a tracked run ends with its tracking record)
     last = records[-1]
-    assert last["status"] == "skipped" and "02.avi" in last["reason"] and "does not decode" in last["reason"]
+    assert last["status"] == "failed" and last["stage"] == "silhouettes"
+    assert "02.avi" in last["reason"] and "does not decode" in last["reason"]
     assert "skipped: a camera lacks this frame" in last["notes"]
     kp = json.loads((tmp_path / "out" / "keypoints3d.json").read_text())
     assert len(kp["frames"]) == CAPTURE_FRAMES
 
 
-def test_cli_run_with_a_short_video_does_not_fail(short_video_capture, tmp_path, capsys):
+def test_cli_run_with_a_short_video_goes_on_to_the_end(short_video_capture, tmp_path, capsys):
     out = tmp_path / "o"
     code = main(["run", str(short_video_capture), "-o", str(out), "--workers", "1", "--grid-height", "64"])
-    assert code == EXIT_OK
-    assert "skipped 1" in capsys.readouterr().out
+    assert code == EXIT_FRAMES_FAILED  # one frame could not be made; every other frame was
+    assert f"frames: {CAPTURE_FRAMES} | ok {CAPTURE_FRAMES - 1} | partial 0 | failed 1" in capsys.readouterr().out

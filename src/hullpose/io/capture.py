@@ -127,16 +127,17 @@ class VideoReader:
     def _ended(self, at: int) -> MissingFrameError:
         """Decoding stopped at frame ``at``: remember the true count and say so."""
         self.decoded = at if self.decoded is None else min(self.decoded, at)
-        return MissingFrameError(
-            f"{self.path}: frame {at} does not decode (the container says {self.frame_count} frames, {self.decoded} decode)"
-        )
+        return MissingFrameError(self._missing(at))
+
+    def _missing(self, index: int) -> str:
+        return f"{self.path}: cannot read frame {index}: it does not decode (the container says {self.frame_count} frames, {self.decoded} decode)"
 
     def read(self, index: int) -> np.ndarray:
         """The frame at ``index`` as RGB uint8."""
         if index < 0:
             raise CaptureError(f"{self.path}: no frame {index}")
         if self.decoded is not None and index >= self.decoded:
-            raise MissingFrameError(f"{self.path}: frame {index} does not decode (the container says {self.frame_count} frames, {self.decoded} decode)")
+            raise MissingFrameError(self._missing(index))
         if index < self._next:
             self._rewind()
         while self._next < index:
