@@ -36,13 +36,10 @@ SYNTH_SIZE = "1280x960"
 
 def wall_time(cap, frames: list[int], workers: int, scheduler: str | None = None) -> float:
     """Seconds ``run_capture`` takes on ``frames`` with ``workers`` processes, or on the Dask cluster at
-    ``scheduler`` (into a throw-away folder).
-
-    Per frame only (``track=False``): tracking runs once over the gathered results, after the frames, and
-    ``bench_tracking.py`` measures it."""
+    ``scheduler`` (into a throw-away folder), with default options: tracking included."""
     with tempfile.TemporaryDirectory() as out:
         t = time.perf_counter()
-        run_capture(cap, Path(out), frames=frames, options=PipelineOptions(), workers=workers, track=False, scheduler=scheduler)
+        run_capture(cap, Path(out), frames=frames, options=PipelineOptions(), workers=workers, scheduler=scheduler)
         return time.perf_counter() - t
 
 
