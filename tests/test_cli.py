@@ -457,3 +457,17 @@ def test_frames_per_second_column():
     progress = cli._progress(cli.Console())
     assert any(isinstance(c, cli.FramesPerSecondColumn) for c in progress.columns)
     assert any(isinstance(c, cli.TimeRemainingColumn) for c in progress.columns)
+
+
+def test_a_fault_in_tracking_keeps_the_per_frame_keypoints(capture, tmp_path, capsys, monkeypatch):
+    import hullpose.pipeline as pipeline
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(pipeline, "track_sequence", broken)
+    out = tmp_path / "res"
+    assert main(["run", str(capture), "-o", str(out), "--workers", "1", *GRID]) == EXIT_OK
+    assert "not tracked, keypoints are per frame: tracking failed (unexpected RuntimeError: a bug)" in capsys.readouterr().out
+    doc = json.loads((out / "keypoints3d.json").read_text())
+    assert len(doc["frames"]) == 3 and not (out / "skeleton.json").exists()

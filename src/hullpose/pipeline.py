@@ -581,13 +581,19 @@ def run_capture(
         tracked, note = _track(results, capture, tracking) if track and results else (None, "")
         if tracked is not None:
             log.write(json.dumps({TRACKING_KEY: tracked.summary()}) + "\n")
-    kp = _per_frame_keypoints(results) if tracked is None else tracked.keypoints
+    _write_results(out_dir, results, tracked, capture)
+    return CaptureRun(results, tracked, note)
+
+
+def _write_results(out_dir: Path, results: list[FrameResult], tracked: Tracked | None, capture: Capture) -> None:
+    """``keypoints3d.json`` (tracked, or per frame) and ``skeleton.json`` (tracked runs only), atomically."""
+    meta = {"units": capture.cameras.units, "up": capture.cameras.up, "fps": capture.fps}
     if tracked is not None:
-        write_skeleton(out_dir / "skeleton.json", tracked.motion, units=capture.cameras.units, up=capture.cameras.up, fps=capture.fps)
+        write_skeleton(out_dir / "skeleton.json", tracked.motion, **meta)
     else:
         (out_dir / "skeleton.json").unlink(missing_ok=True)  # a per-frame run's folder holds no stale skeleton
-    write_keypoints(out_dir / "keypoints3d.json", [r.frame for r in results], kp, units=capture.cameras.units, up=capture.cameras.up, fps=capture.fps)
-    return CaptureRun(results, tracked, note)
+    kp = _per_frame_keypoints(results) if tracked is None else tracked.keypoints
+    write_keypoints(out_dir / "keypoints3d.json", [r.frame for r in results], kp, **meta)
 
 
 def _track(results: list[FrameResult], capture: Capture, params: TrackingParams) -> tuple[Tracked | None, str]:
@@ -597,6 +603,8 @@ def _track(results: list[FrameResult], capture: Capture, params: TrackingParams)
         return track_sequence([r.frame for r in results], _per_frame_keypoints(results), capture.fps, params, medial=medial), ""
     except TrackingError as exc:
         return None, f"not tracked, keypoints are per frame: {exc}"
+    except Exception as exc:  # a fault in tracking must not lose the run: its frames stand as they are
+        return None, f"not tracked, keypoints are per frame: tracking failed (unexpected {type(exc).__name__}: {exc})"
 
 
 def _output_folder(out_dir: Path) -> Path:
