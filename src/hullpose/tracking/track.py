@@ -4,9 +4,11 @@ Steps, each in its own module: side labels made continuous (:mod:`.labels`); the
 measured once (:mod:`.bones`); every keypoint's trajectory smoothed forward and backward with outliers
 down-weighted (:mod:`.smoothing`), keypoints whose bone from their parent has the wrong length counting as
 weak evidence; the poses held to the bone lengths and turned into joint rotations
-(:mod:`hullpose.body.kinematics`). A stretch where the evidence disagrees with the track for longer than
-``lost_after_s`` splits the sequence: the track is lost, and starts again from the per-frame keypoints
-after it (``reinitialised``). Frames without evidence between tracked ones are filled by the fit.
+(:mod:`hullpose.body.kinematics`); given the frames' medial points, the elbows and knees fitted to the
+hull (:mod:`.medial_fit`) and the sequence tracked again. A stretch where the evidence disagrees with the
+track for longer than ``lost_after_s`` splits the sequence: the track is lost, and starts again from the
+per-frame keypoints after it (``reinitialised``). Frames without evidence between tracked ones are filled
+by the fit.
 
 Axis legend: F frames, K = 18 keypoints.
 """
@@ -22,7 +24,7 @@ from typing import Sequence
 import numpy as np
 from scipy.ndimage import binary_closing
 
-from hullpose.body.kinematics import Skeleton, forward_kinematics, inverse_kinematics, joint_keypoints
+from hullpose.body.kinematics import JOINT_NAMES, Skeleton, forward_kinematics, inverse_kinematics, joint_keypoints
 from hullpose.errors import HullposeError
 from hullpose.io.skeleton_file import Motion
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
@@ -87,18 +89,12 @@ class Tracked:
         """What tracking did, as plain JSON values (the ``log.jsonl`` tracking record)."""
         return {
             "frames": len(self.frames),
-            "bone_lengths": {n: round(float(v), 6) for n, v in zip(_bone_names(), self.motion.skeleton.lengths) if v > 0},
+            "bone_lengths": {n: round(float(v), 6) for n, v in zip(JOINT_NAMES, self.motion.skeleton.lengths) if v > 0},
             "relabelled": {str(f): how for f, how in self.relabelled.items()},
             "filled": self.filled,
             "reinitialised": self.reinitialised,
             "untracked": self.untracked,
         }
-
-
-def _bone_names() -> list[str]:
-    from hullpose.body.kinematics import JOINT_NAMES
-
-    return list(JOINT_NAMES)
 
 
 @dataclass(frozen=True)
@@ -149,13 +145,8 @@ def track(
         raise ValueError(f"medial points for {len(medial)} frames, keypoints for {len(frames)}")
     grid = _Timeline.of(frames)
     at = grid.index(frames)
-    points = np.full((grid.length, 18, 3), np.nan)
-    conf = np.zeros((grid.length, 18))
-    found = (kp[..., 3] > 0) & np.all(np.isfinite(kp[..., :3]), axis=-1)
-    points[at] = np.where(found[..., None], kp[..., :3], np.nan)
-    conf[at] = np.where(found, kp[..., 3], 0.0)
-
-    if int(found.any(axis=1).sum()) < MIN_FRAMES:
+    points, conf = _on_timeline(kp, at, grid.length)
+    if int((conf > 0).any(axis=1).sum()) < MIN_FRAMES:
         raise TrackingError(f"fewer than {MIN_FRAMES} frames with keypoints: nothing to track")
     relabelled = _relabel(points, conf, grid, params)
     fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
@@ -163,12 +154,28 @@ def track(
         on_grid: list[np.ndarray | None] = [None] * grid.length
         for i, pts in zip(at, medial):
             on_grid[i] = pts
-        poses = np.where(fit.posed[:, None, None], fit.keypoints[..., :3], np.nan)
-        fitted, moved = fit_to_medial_axis(poses, on_grid, fit.lengths, stature_of(fit.lengths))
-        points = np.where(moved[..., None], fitted, points)
-        conf = np.where(moved, np.maximum(conf, MEDIAL_CONFIDENCE), conf)
+        points, conf = _with_medial_evidence(fit, points, conf, on_grid)
         fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
     return fit.tracked(frames, at, grid, relabelled)
+
+
+def _on_timeline(kp: np.ndarray, at: np.ndarray, length: int) -> tuple[np.ndarray, np.ndarray]:
+    """(T, K, 3) positions (NaN where missing) and (T, K) confidences (0 where missing) of keypoints (F, K, 4)
+    placed on a timeline of ``length`` frames at rows ``at``."""
+    points = np.full((length, 18, 3), np.nan)
+    conf = np.zeros((length, 18))
+    found = (kp[..., 3] > 0) & np.all(np.isfinite(kp[..., :3]), axis=-1)
+    points[at] = np.where(found[..., None], kp[..., :3], np.nan)
+    conf[at] = np.where(found, kp[..., 3], 0.0)
+    return points, conf
+
+
+def _with_medial_evidence(fit: "_Fit", points: np.ndarray, conf: np.ndarray, medial: list) -> tuple[np.ndarray, np.ndarray]:
+    """The evidence with the first track's elbows and knees fitted to the medial axis in place of the
+    per-frame ones, where the fit found them on it."""
+    poses = np.where(fit.posed[:, None, None], fit.keypoints[..., :3], np.nan)
+    fitted, moved = fit_to_medial_axis(poses, medial, fit.lengths, stature_of(fit.lengths))
+    return np.where(moved[..., None], fitted, points), np.where(moved, np.maximum(conf, MEDIAL_CONFIDENCE), conf)
 
 
 #: Confidence of an elbow or knee fitted to the medial axis, as evidence for the second track.
