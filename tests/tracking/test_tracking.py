@@ -177,3 +177,14 @@ def test_holding_to_lengths_moves_the_weak_end():
     moved_hand = np.linalg.norm(held[:, hand] - pose[:, hand], axis=1)
     moved_elbow = np.linalg.norm(held[:, elbow] - pose[:, elbow], axis=1)
     assert np.all(moved_elbow > 3 * moved_hand)
+
+
+@pytest.mark.parametrize("n", [3, 4, 5, 9])
+def test_whittaker_solves_the_penalised_least_squares_problem(n):
+    rng = np.random.default_rng(n)
+    y, w = rng.normal(size=(n, 2)), rng.uniform(0.1, 1.0, size=n)
+    d = np.zeros((n - 2, n))
+    for r in range(n - 2):
+        d[r, r : r + 3] = [1.0, -2.0, 1.0]
+    dense = np.linalg.solve(np.diag(w) + 0.7 * d.T @ d, w[:, None] * y)
+    np.testing.assert_allclose(whittaker(y, w, 0.7), dense, atol=1e-9)

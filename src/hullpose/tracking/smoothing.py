@@ -25,12 +25,15 @@ def penalty_for_cutoff(cutoff_hz: float, fps: float) -> float:
 
 
 def _second_difference_gram(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The three upper bands of D'D, D the (n-2, n) second-difference matrix."""
-    d0 = np.full(n, 6.0)
-    d0[[0, -1]] = 1.0
-    d0[[1, -2]] = 5.0
-    d1 = np.full(n - 1, -4.0)
-    d1[[0, -1]] = -2.0
+    """The diagonal and the two upper bands of D'D, D the (n-2, n) second-difference matrix (n >= 3):
+    each row (1, -2, 1) of D adds (1, 4, 1) to the diagonal, (-2, -2) to the first band, 1 to the second."""
+    rows = np.arange(n - 2)
+    d0 = np.zeros(n)
+    for offset, value in ((0, 1.0), (1, 4.0), (2, 1.0)):
+        np.add.at(d0, rows + offset, value)
+    d1 = np.zeros(n - 1)
+    np.add.at(d1, rows, -2.0)
+    np.add.at(d1, rows + 1, -2.0)
     return d0, d1, np.ones(n - 2)
 
 
