@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hullpose import synthetic as syn
-from hullpose.hull.silhouettes import SubtractionParams, binarize_mask, clean_silhouette, iou, subtract_background
+from hullpose.hull.silhouettes import SubtractionParams, _label_areas, binarize_mask, clean_silhouette, iou, subtract_background
 
 SIZE = (640, 480)  # at 320x240 a limb is a few pixels wide and the 1 px boundary erosion alone costs ~10 IoU points
 
@@ -300,3 +300,11 @@ def test_close_ragged_closes_the_bites_of_ragged_masks(smooth_masks):
     assert r2 == radii and all((a == b).all() for a, b in zip(threaded, out))
     off, r0 = close_ragged(bitten, RaggedParams(roughness=0))
     assert r0 == [0] * len(bitten) and all(a is b for a, b in zip(off, bitten))
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (7, 5), (40, 33), (64, 64)])
+def test_label_areas_count_as_bincount(shape):
+    rng = np.random.default_rng(shape[0])
+    labels = rng.integers(0, 6, size=shape).astype(np.int32)
+    labels[: shape[0] // 2] = 2  # long runs of one label
+    np.testing.assert_array_equal(_label_areas(labels, 9), np.bincount(labels.ravel(), minlength=9))
