@@ -90,3 +90,31 @@ def test_hysteresis_keeps_only_regions_touching_the_strict_silhouette():
     strict[15:20, 15:20] = True
     got = hysteresis_silhouette(weak, strict)
     assert got[11:29, 11:29].all() and not got[:, 45:].any() and not got[40, 40]
+
+
+def test_three_level_hull_is_the_two_silhouette_hull(body_scene):
+    """visual_hull with ``loose`` (closed on the rectangles, one 3-level mask per camera) keeps exactly the
+    voxels of carve_fused on the closed full-size strict and loose masks, carved as 2C silhouettes."""
+    from hullpose.hull.carving import _carve_weighted
+    from hullpose.hull.silhouettes import close_gaps, close_gaps_crop
+
+    group, _, masks, _ = body_scene
+    rng = np.random.default_rng(1)
+    strict = [m & (rng.random(m.shape) > 0.05) for m in masks]
+    loose = [m | np.roll(m, 3, axis=1) for m in masks]
+    strict[1] = strict[1].copy()
+    strict[1][: masks[1].shape[0] // 2] = False  # the top half unsure
+    hull = visual_hull(group, strict, grid_height=72, loose=loose, tolerance=1)
+    r = 2
+    for m in (strict[0], loose[0]):
+        crop, (x, y, w, h) = close_gaps_crop(m, r)
+        full = close_gaps(m, r)
+        assert np.array_equal(full[y : y + h, x : x + w], crop.view(bool)) and full.sum() == crop.sum()
+    C = len(group)
+    closed_s = [close_gaps(m, 1) for m in strict]
+    closed_l = [close_gaps(m, 1) for m in loose]
+    for tol in (0, 1, 2):
+        weight = np.concatenate([np.ones(C, np.int64), np.full(C, tol + 1, np.int64)])
+        two = _carve_weighted(list(group) * 2, closed_s + closed_l, hull.origin, hull.voxel_size, hull.shape, tol, weight, np.full(2 * C, -1, np.int64), False, 16, 2)
+        got = carve_fused(group, closed_s, closed_l, hull.origin, hull.voxel_size, hull.shape, tolerance=tol)
+        assert two.any() and np.array_equal(got, two), f"tolerance {tol}: {(got != two).sum()} voxels differ"

@@ -33,7 +33,7 @@ from numba import njit, prange
 
 from hullpose.io.cameras import CameraGroup
 from hullpose.errors import ReconstructionError
-from hullpose.hull.silhouettes import close_gaps
+from hullpose.hull.silhouettes import close_gaps, close_gaps_crop
 from hullpose.hull.volume import DEFAULT_GRID_HEIGHT, Volume, bounding_box, bounding_box_fused, grid_for_box
 
 
@@ -185,6 +185,8 @@ def carve_fused(
         raise ValueError(f"need one strict and one loose mask per camera: {C} cameras, {len(strict)} and {len(loose)} masks")
     if not 0 <= tolerance <= max(C - 2, 0):
         raise ValueError(f"tolerance must be in 0..{max(C - 2, 0)} for {C} cameras, got {tolerance}")
+    if not conservative:
+        return _carve_levels(list(cameras), strict, loose, origin, voxel_size, shape, tolerance)
     weight = np.concatenate([np.ones(C, np.int64), np.full(C, tolerance + 1, np.int64)])
     # a strict hit is a loose hit (strict inside loose): the kernel then skips the loose test (bit masks: 64 cameras)
     partner = np.concatenate([np.arange(C, 2 * C), np.full(C, -1)]).astype(np.int64) if 2 * C <= 64 else np.full(2 * C, -1, np.int64)
@@ -227,6 +229,108 @@ def _carve_weighted(
     return _carve_blocks(
         tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, stack, integral, offsets, crop_sizes, sizes, allowed_misses,
         radius, block, leaf, weight, partner,
+    )
+
+
+Crop = tuple[np.ndarray, tuple[int, int, int, int]]  # a silhouette's rectangle (uint8 0/1) and the rectangle x, y, w, h
+
+
+def _crop_levels(strict: list[np.ndarray], loose: list[np.ndarray], windows: np.ndarray) -> tuple[np.ndarray, ...]:
+    """:func:`_stack_levels` of full-size masks, cropped to their union inside the grid's windows (:func:`_crop_masks`)."""
+    _, offsets, crop_sizes = _crop_masks([np.logical_or(st, lo) for st, lo in zip(strict, loose)], windows)
+    crops = []
+    for st, lo, (x, y), (w, h) in zip(strict, loose, offsets, crop_sizes):
+        rect = (int(x), int(y), int(w), int(h))
+        crops.append([(np.ascontiguousarray(m[y : y + h, x : x + w], dtype=bool).view(np.uint8), rect) for m in (st, lo)])
+    return _stack_levels([c[0] for c in crops], [c[1] for c in crops])
+
+
+def _stack_levels(strict: list[Crop], loose: list[Crop]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One mask per camera of the silhouettes' two levels, code ``2 * strict + loose`` (0 background, 1 unsure,
+    3 person; 2 only where strict is not inside loose), on the union of the two crops (as
+    :func:`hullpose.hull.silhouettes.close_gaps_crop` gives them), zero-padded into one (C, h, w) uint8 stack,
+    and the summed-area tables (C, 2, h+1, w+1) of the strict and the loose silhouette.
+
+    Returns the stack, the tables, the crops' offsets (C, 2) as (x, y) and sizes (C, 2) as (w, h).
+    """
+    rects = []
+    for (_, (sx, sy, sw, sh)), (_, (lx, ly, lw, lh)) in zip(strict, loose):
+        boxes = [(x, y, x + w, y + h) for x, y, w, h in ((sx, sy, sw, sh), (lx, ly, lw, lh)) if w > 0 and h > 0]
+        rects.append((min(b[0] for b in boxes), min(b[1] for b in boxes), max(b[2] for b in boxes), max(b[3] for b in boxes)) if boxes else None)
+    hmax = max([r[3] - r[1] for r in rects if r is not None] + [1])
+    wmax = max([r[2] - r[0] for r in rects if r is not None] + [1])
+    C = len(loose)
+    # the kernel reads a camera's level and table only inside its crop (+1): no zeroing of the rest
+    stack = np.empty((C, hmax, wmax), np.uint8)
+    integral = np.empty((C, 2, hmax + 1, wmax + 1), np.int32)
+    offsets = np.zeros((C, 2), np.int64)
+    crop_sizes = np.ones((C, 2), np.int64)
+    for c, rect in enumerate(rects):
+        if rect is None:  # all background: a 1x1 zero crop
+            stack[c, 0, 0] = 0
+            integral[c, :, :2, :2] = 0
+            continue
+        x0, y0, x1, y1 = rect
+        w, h = x1 - x0, y1 - y0
+        offsets[c], crop_sizes[c] = (x0, y0), (w, h)
+        planes = []
+        for crop, (x, y, cw, ch) in (loose[c], strict[c]):
+            if (x, y, cw, ch) == (x0, y0, w, h):
+                plane = crop
+            else:
+                plane = np.zeros((h, w), np.uint8)
+                if cw > 0 and ch > 0:
+                    plane[y - y0 : y - y0 + ch, x - x0 : x - x0 + cw] = crop
+            planes.append(plane)
+        _fill_levels(planes[1], planes[0], stack[c], integral[c])
+    return stack, integral, offsets, crop_sizes
+
+
+@njit(cache=True)
+def _fill_levels(strict, loose, level, integral):  # pragma: no cover - numba
+    """One pass over a camera's (h, w) strict and loose crops (uint8 0/1): ``level[:h, :w]`` = 2 strict +
+    loose, ``integral[0]`` and ``integral[1]`` their summed-area tables (as cv2.integral, (h+1, w+1))."""
+    h, w = strict.shape
+    for x in range(w + 1):
+        integral[0, 0, x] = 0
+        integral[1, 0, x] = 0
+    for y in range(h):
+        integral[0, y + 1, 0] = 0
+        integral[1, y + 1, 0] = 0
+        rs = 0
+        rl = 0
+        for x in range(w):
+            st = strict[y, x]
+            lo = loose[y, x]
+            level[y, x] = 2 * st + lo
+            rs += st
+            rl += lo
+            integral[0, y + 1, x + 1] = integral[0, y, x + 1] + rs
+            integral[1, y + 1, x + 1] = integral[1, y, x + 1] + rl
+
+
+def _carve_levels(
+    cameras: list, strict: list[np.ndarray], loose: list[np.ndarray], origin: np.ndarray, voxel_size: float,
+    shape: tuple[int, int, int], tolerance: int, crops: tuple | None = None,
+) -> np.ndarray:  # fmt: skip
+    """:func:`carve_fused` by centres, each camera projected once per voxel or box and its two silhouettes
+    read from one mask of both levels (:func:`_carve_blocks_levels`); the same voxels as :func:`_carve_weighted` on
+    the 2C strict and loose silhouettes, which projected every voxel twice per camera. ``crops``: the
+    levels already stacked (:func:`_stack_levels`; ``strict`` and ``loose`` then only give the image sizes)."""
+    sizes = np.array([[m.shape[1], m.shape[0]] for m in loose], np.int64)
+    intr = np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1], c.K[1, 2]] for c in cameras])
+    dist = np.array([c.dist for c in cameras])
+    has_dist = _distortion_kinds(cameras)
+    tx, ty, tz = _axis_tables(cameras, np.asarray(origin, float), float(voxel_size), tuple(shape))
+    r_safe = np.array([_monotonic_radius(tuple(c.dist)) if c.has_distortion else np.inf for c in cameras])
+    curv, curv_dr = _curvature_tables(intr, dist, has_dist, r_safe)
+    z_floor = _depth_floors(tx, ty, tz)
+    if crops is None:
+        windows = _grid_windows(tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, sizes, 0.0)
+        crops = _crop_levels(strict, loose, windows)
+    levels, integral, offsets, crop_sizes = crops
+    return _carve_blocks_levels(
+        tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, levels, integral, offsets, crop_sizes, sizes, int(tolerance), 16, 2
     )
 
 
@@ -375,6 +479,7 @@ def _rect_sum(integral, offsets, crop_sizes, c, u0, v0, u1, v1):  # pragma: no c
 
 
 _UNSEEN, _MISS, _HIT, _UNKNOWN = -1, 0, 1, 2
+_DECIDED = 3  # (two-level carving) a silhouette a larger box decided already
 
 
 @njit(cache=True, inline="always")
@@ -733,6 +838,187 @@ def _carve_blocks(
     return out
 
 
+@njit(cache=True, inline="always")
+def _box_state_levels(
+    tx, ty, tz, z_floor, c, i0, i1, j0, j1, k0, k1, intr, dist, has_dist, r_safe, curv, curv_dr, integral, offsets, crop_sizes, sizes
+):  # pragma: no cover
+    """What camera c's strict and loose silhouettes say about every voxel centre of a box, from one bound of its pixels: (strict state, loose state, fill), each state as :func:`_box_state`'s,
+    fill the loose silhouette's fraction of the rectangle (2.0 when unbounded or on the image border)."""
+    ulo, uhi, vlo, vhi, zmin, ok = _box_bounds(tx, ty, tz, z_floor, c, i0, i1, j0, j1, k0, k1, intr, dist, has_dist, r_safe, curv, curv_dr)
+    if not ok:
+        return _UNKNOWN, _UNKNOWN, 2.0
+    p0, q0, p1, q1, _, _, _, _ = _box_rects(ulo, uhi, vlo, vhi, zmin, intr, 0.0, c)
+    w, h = sizes[c, 0], sizes[c, 1]
+    if p1 < 0 or q1 < 0 or p0 >= w or q0 >= h:
+        return _UNSEEN, _UNSEEN, 0.0
+    if p0 < 0 or q0 < 0 or p1 >= w or q1 >= h:
+        return _UNKNOWN, _UNKNOWN, 2.0
+    area = (p1 - p0 + 1) * (q1 - q0 + 1)
+    s_loose = _rect_sum(integral[:, 1], offsets, crop_sizes, c, p0, q0, p1, q1)
+    s_strict = _rect_sum(integral[:, 0], offsets, crop_sizes, c, p0, q0, p1, q1)
+    strict = _MISS if s_strict == 0 else (_HIT if s_strict == area else _UNKNOWN)
+    loose = _MISS if s_loose == 0 else (_HIT if s_loose == area else _UNKNOWN)
+    return strict, loose, s_loose / area
+
+
+@njit(cache=True, parallel=True)
+def _carve_blocks_levels(
+    tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, levels, integral, offsets, crop_sizes, sizes, tolerance, block, leaf
+):  # pragma: no cover
+    """:func:`_carve_blocks` for 2-level masks (code ``2 * strict + loose``; see :func:`_stack_levels`), by voxel centres.
+
+    Each camera counts as two silhouettes, as in :func:`_carve_weighted`: leaving its strict one (level < 2)
+    is a miss of weight 1, leaving its loose one (level 0) a miss of weight ``tolerance + 1``, and each holds
+    a hit; a voxel survives with at most ``tolerance`` weighted misses and at least two hits. A camera is
+    bounded once per box and looked up once per voxel. Where a box decides only one of a camera's two
+    silhouettes (strict all missed, or loose all held), the camera stays undecided in a mode that counts
+    only the other: ``mode`` 0 both, 1 the loose only, 2 the strict only (tables ``dh``, ``dm`` by mode and level).
+    """
+    C = tx.shape[0]
+    nx, ny, nz = tx.shape[1], ty.shape[1], tz.shape[1]
+    bx, by, bz = (nx + block - 1) // block, (ny + block - 1) // block, (nz + block - 1) // block
+    out = np.zeros((nx, ny, nz), np.bool_)
+    dh = np.zeros((3, 4), np.int64)  # by mode and code: the hits and the weighted misses of a voxel
+    dm = np.zeros((3, 4), np.int64)
+    for code in range(4):
+        st, lo = code >> 1, code & 1
+        dh[0, code], dm[0, code] = st + lo, (1 - st) + (1 - lo) * (tolerance + 1)
+        dh[1, code], dm[1, code] = lo, (1 - lo) * (tolerance + 1)
+        dh[2, code], dm[2, code] = st, 1 - st
+    nlev = 0
+    e = block
+    while e > leaf:
+        e = (e + 1) // 2
+        nlev += 1
+    cap = 7 * nlev + 1
+    for col in prange(bx * by):
+        bi = col // by
+        bj = col % by
+        box = np.empty((cap, 7), np.int64)
+        cams = np.empty((cap, C), np.int64)
+        modes = np.empty((cap, C), np.int64)
+        ncam = np.empty(cap, np.int64)
+        hits = np.empty(cap, np.int64)
+        misses = np.empty(cap, np.int64)
+        order = np.empty(C, np.int64)
+        omode = np.empty(C, np.int64)
+        fill = np.empty(C)
+        row = np.empty((C, 3))
+        for bk in range(bz):
+            box[0, 0], box[0, 1] = bi * block, min(bi * block + block, nx)
+            box[0, 2], box[0, 3] = bj * block, min(bj * block + block, ny)
+            box[0, 4], box[0, 5] = bk * block, min(bk * block + block, nz)
+            box[0, 6] = block
+            for c in range(C):
+                cams[0, c] = c
+                modes[0, c] = 0
+            ncam[0], hits[0], misses[0] = C, 0, 0
+            top = 1
+            while top > 0:
+                top -= 1
+                i0, i1, j0, j1, k0, k1, e = box[top, 0], box[top, 1], box[top, 2], box[top, 3], box[top, 4], box[top, 5], box[top, 6]
+                h, m, n = hits[top], misses[top], 0
+                if e <= leaf:
+                    n = ncam[top]
+                    for q in range(n):
+                        order[q] = cams[top, q]
+                        omode[q] = modes[top, q]
+                else:
+                    for q in range(ncam[top]):
+                        c = cams[top, q]
+                        md = modes[top, q]
+                        s_st, l_st, f = _box_state_levels(
+                            tx, ty, tz, z_floor, c, i0, i1 - 1, j0, j1 - 1, k0, k1 - 1, intr, dist, has_dist, r_safe, curv, curv_dr,
+                            integral, offsets, crop_sizes, sizes,
+                        )
+                        if s_st == _UNSEEN:
+                            continue
+                        if md == 1:
+                            s_st = _DECIDED  # decided by a larger box: not counted again
+                        elif md == 2:
+                            l_st = _DECIDED
+                        if s_st == _MISS:
+                            m += 1
+                        elif s_st == _HIT:
+                            h += 1
+                        if l_st == _MISS:
+                            m += tolerance + 1
+                        elif l_st == _HIT:
+                            h += 1
+                        if m > tolerance:
+                            break
+                        nm = -1  # what is left undecided
+                        if s_st == _UNKNOWN and l_st == _UNKNOWN:
+                            nm = 0
+                        elif l_st == _UNKNOWN:
+                            nm = 1
+                        elif s_st == _UNKNOWN:
+                            nm = 2
+                            f += 1.0  # a strict miss alone weighs less: test it later
+                        if nm >= 0:
+                            p = n  # insertion by increasing silhouette fraction
+                            while p > 0 and fill[p - 1] > f:
+                                fill[p] = fill[p - 1]
+                                order[p] = order[p - 1]
+                                omode[p] = omode[p - 1]
+                                p -= 1
+                            fill[p] = f
+                            order[p] = c
+                            omode[p] = nm
+                            n += 1
+                    if m > tolerance:
+                        continue
+                    if n == 0:
+                        if h >= 2:
+                            out[i0:i1, j0:j1, k0:k1] = True
+                        continue
+                    he = (e + 1) // 2
+                    for ci in range(i0, i1, he):
+                        for cj in range(j0, j1, he):
+                            for ck in range(k0, k1, he):
+                                box[top, 0], box[top, 1] = ci, min(ci + he, i1)
+                                box[top, 2], box[top, 3] = cj, min(cj + he, j1)
+                                box[top, 4], box[top, 5] = ck, min(ck + he, k1)
+                                box[top, 6] = he
+                                for q in range(n):
+                                    cams[top, q] = order[q]
+                                    modes[top, q] = omode[q]
+                                ncam[top], hits[top], misses[top] = n, h, m
+                                top += 1
+                    continue
+                for i in range(i0, i1):
+                    for j in range(j0, j1):
+                        for q in range(n):
+                            c = order[q]
+                            row[q, 0] = tx[c, i, 0] + ty[c, j, 0]
+                            row[q, 1] = tx[c, i, 1] + ty[c, j, 1]
+                            row[q, 2] = tx[c, i, 2] + ty[c, j, 2]
+                        for k in range(k0, k1):
+                            vm = m
+                            vh = h
+                            for q in range(n):
+                                c = order[q]
+                                xc2 = row[q, 2] + tz[c, k, 2]
+                                if xc2 <= 0:
+                                    continue
+                                u, v = _pixel(row[q, 0] + tz[c, k, 0], row[q, 1] + tz[c, k, 1], xc2, intr, dist, has_dist, c)
+                                ui = int(np.floor(u + 0.5))
+                                vi = int(np.floor(v + 0.5))
+                                if ui < 0 or vi < 0 or ui >= sizes[c, 0] or vi >= sizes[c, 1]:
+                                    continue
+                                x = ui - offsets[c, 0]
+                                y = vi - offsets[c, 1]
+                                lv = 0
+                                if x >= 0 and y >= 0 and x < crop_sizes[c, 0] and y < crop_sizes[c, 1]:
+                                    lv = levels[c, y, x]
+                                vh += dh[omode[q], lv]
+                                vm += dm[omode[q], lv]
+                                if vm > tolerance:
+                                    break
+                            out[i, j, k] = vm <= tolerance and vh >= 2
+    return out
+
+
 def visual_hull(
     cameras: CameraGroup,
     masks: list[np.ndarray],
@@ -781,17 +1067,27 @@ def visual_hull(
     ext = (box.hi - box.lo).max()
     pad = ext / grid_height * margin_voxels
     origin, voxel, shape = grid_for_box(box.lo - pad, box.hi + pad, grid_height + 2 * margin_voxels)
-    if close_voxels > 0:
-        centre = (box.lo + box.hi) / 2
-        done = list(closed_px) if closed_px is not None else [0] * len(masks)
-        radii = [int(round(close_voxels * max(cam.K[0, 0], cam.K[1, 1]) * voxel / np.linalg.norm(cam.center - centre))) for cam in cameras]
-        masks = [m if done[i] >= radii[i] else close_gaps(m, radii[i], None if rects is None else rects[i]) for i, m in enumerate(masks)]
-        if loose is not None:  # a closing is increasing: strict stays inside loose
-            loose = [close_gaps(m, radii[i], None if loose_rects is None else loose_rects[i]) for i, m in enumerate(loose)]
-    if loose is not None:
-        occ = carve_fused(cameras, masks, loose, origin, voxel, shape, tolerance=tol, conservative=conservative)
+    centre = (box.lo + box.hi) / 2
+    done = list(closed_px) if closed_px is not None else [0] * len(masks)
+    radii = [int(round(close_voxels * max(cam.K[0, 0], cam.K[1, 1]) * voxel / np.linalg.norm(cam.center - centre))) for cam in cameras]
+    if close_voxels <= 0:
+        radii = [0] * len(cameras)
+    if loose is not None and not conservative:  # closed on the rectangles only, into one 3-level mask per camera
+        strict_crops = [
+            close_gaps_crop(m, 0 if done[i] >= radii[i] else radii[i], None if rects is None else rects[i]) for i, m in enumerate(masks)
+        ]
+        loose_crops = [close_gaps_crop(m, radii[i], None if loose_rects is None else loose_rects[i]) for i, m in enumerate(loose)]
+        levels = _stack_levels(strict_crops, loose_crops)
+        occ = _carve_levels(list(cameras), list(masks), list(loose), origin, voxel, shape, tol, levels)
     else:
-        occ = carve(cameras, masks, origin, voxel, shape, min_views=min_views, conservative=conservative)
+        if close_voxels > 0:
+            masks = [m if done[i] >= radii[i] else close_gaps(m, radii[i], None if rects is None else rects[i]) for i, m in enumerate(masks)]
+            if loose is not None:  # a closing is increasing: strict stays inside loose
+                loose = [close_gaps(m, radii[i], None if loose_rects is None else loose_rects[i]) for i, m in enumerate(loose)]
+        if loose is not None:
+            occ = carve_fused(cameras, masks, loose, origin, voxel, shape, tolerance=tol, conservative=conservative)
+        else:
+            occ = carve(cameras, masks, origin, voxel, shape, min_views=min_views, conservative=conservative)
     if not occ.any():
         raise ReconstructionError("the visual hull is empty: the silhouettes do not agree on any voxel (check calibration and masks)")
     return Volume(occ, origin, voxel, {"box_notes": box.notes, "cameras_used": box.used})

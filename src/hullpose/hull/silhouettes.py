@@ -192,6 +192,22 @@ def close_gaps(mask: np.ndarray, radius: int, rect: Rect | None = None) -> np.nd
     return _close_within(mask, radius + 1, lambda crop: cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(radius)), rect)
 
 
+def close_gaps_crop(mask: np.ndarray, radius: int, rect: Rect | None = None) -> tuple[np.ndarray, Rect]:
+    """:func:`close_gaps` inside the silhouette's bounding rectangle only: (the closed rectangle as uint8 0/1,
+    the rectangle). Outside it the closed mask is background, so no full-size array is made."""
+    m = np.ascontiguousarray(mask, bool)
+    x, y, w, h = bounding_rect(m) if rect is None else rect
+    if w == 0 or h == 0:
+        return np.zeros((0, 0), np.uint8), (0, 0, 0, 0)
+    inside = m[y : y + h, x : x + w].view(np.uint8)
+    if radius <= 0:
+        return inside.copy(), (x, y, w, h)
+    pad = radius + 1
+    crop = _crop(m, pad, (x, y, w, h))
+    closed = cv2.morphologyEx(crop, cv2.MORPH_CLOSE, _disk(radius))[pad:-pad, pad:-pad]
+    return np.bitwise_or(closed, inside), (x, y, w, h)
+
+
 def boundary_roughness(mask: np.ndarray, rect: Rect | None = None) -> float:
     """Share of a silhouette's boundary pixels that a 1-pixel opening and closing changes (0 for no silhouette).
 
