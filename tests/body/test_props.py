@@ -51,9 +51,11 @@ def test_a_box_beside_the_person_is_not_a_limb(rig, motion, frame):
     assert beside <= alone + 10.0, f"{motion}: {alone:.1f} mm alone, {beside:.1f} mm beside a box"
 
 
-@pytest.mark.xfail(strict=True, reason="known: the stool's legs reach the floor like legs, and registration takes them for the feet")
-def test_a_stool_under_a_squat_is_not_taken_for_legs(rig):
-    pose = syn.motion_pose("squat", 15, 30.0)
+@pytest.mark.parametrize("frame", [15, 25])
+def test_a_stool_under_a_squat_is_not_taken_for_legs(rig, frame):
+    """The stool's legs reach the floor as the feet do, but are thinner than an ankle (see
+    :func:`hullpose.body.extremities.thick_enough`)."""
+    pose = syn.motion_pose("squat", frame, 30.0)
     truth = syn.pose_keypoints(pose)
     alone = _mpjpe_mm(rig, body_primitives(pose), truth)
     seated = _mpjpe_mm(rig, body_primitives(pose) + _stool_under(truth[3]), truth)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from hullpose.body.evidence import Evidence
+from hullpose.body.proportions import ANKLE_RADIUS, SHANK
 
 #: The crown-to-crotch depth (crotch height 0.48 H), in rough-stature units; any value from 0.4 to 0.55
 #: gives the same keypoints on every shared capture.
@@ -35,12 +36,38 @@ def pair_score(ev: Evidence, head, a, b, lift: dict, stature0: float) -> tuple[f
     return score - 0.5 * (lift[a] + lift[b]), split
 
 
+def limb_radius(ev: Evidence, head, n, stature0: float) -> float:
+    """The upper quartile of the hull radius (voxels) over the last shank's length (``SHANK * stature0``) of
+    the path from the head to end node n: the shank and the foot if n is a foot (a quartile, not the
+    largest: a prop's seat or a knee resting on it may take up part of that length)."""
+    vox = ev.tree.path(head, n)
+    _, arc = ev.curve(vox)
+    return float(np.percentile(ev.cues.radius[np.asarray(vox)[arc[-1] - arc <= SHANK * stature0]], 75))
+
+
+#: A foot's :func:`limb_radius` is at least this share of an ankle's radius (``ANKLE_RADIUS * stature0``).
+#: Measured on every 2nd frame of the shared captures: real feet 0.61 at least (1st percentile 0.64, median
+#: 0.76), 4 cm stool legs 0.32 (grid 128 and 256).
+THIN_LIMB = 0.45
+
+
+def thick_enough(ev: Evidence, head, n, stature0: float) -> bool:
+    """Whether end node n's last shank's length is as thick as a leg. The hull holds the body, so a foot's
+    hull is about an ankle thick (:data:`ANKLE_RADIUS`), less what the digitising and the skeleton's running
+    off-centre take (the rough stature is also rough): :data:`THIN_LIMB`. A prop's leg reaching the floor (a
+    stool's, a chair's, a tripod's) is thinner."""
+    return limb_radius(ev, head, n, stature0) >= THIN_LIMB * ANKLE_RADIUS * stature0
+
+
 def find_feet(ev: Evidence, head, ends: list, stature0: float) -> tuple[list, object]:
     """Rule 5: the two feet's end nodes (of the extremities ``ends``, else of all ends) and the pelvis node
-    where their paths from the head part."""
+    where their paths from the head part. Ends thinner than an ankle (:func:`thick_enough`: a prop's legs)
+    are left out while two others remain."""
     others = [n for n in ev.ends if n != head]
     pool = [n for n in ends if n != head]
-    pool = sorted(pool if len(pool) >= 2 else others, key=lambda n: ev.tree.dist(head, n), reverse=True)[:8]
+    pool = pool if len(pool) >= 2 else others
+    thick = [n for n in pool if thick_enough(ev, head, n, stature0)]
+    pool = sorted(thick if len(thick) >= 2 else pool, key=lambda n: ev.tree.dist(head, n), reverse=True)[:8]
     lift = {n: float(ev.end_point(n) @ ev.up) - ev.cues.floor for n in pool}
     best, best_score = None, -np.inf
     for i, a in enumerate(pool):

@@ -20,4 +20,6 @@ TRUNK = 0.26
 HIP_HALF_SEPARATION = 0.05
 #: Hull points farther than this (fraction of stature) from a hand's or foot's skeleton are not its own.
 OWNER_REACH = 0.15
+#: The least radius of a shank or foot: the minimal ankle girth, about 0.12 H (21 cm at 1.75 m), over 2 pi.
+ANKLE_RADIUS = 0.02
 HEAD_RADIUS = 0.06  # about half the head's breadth (0.11 H) or length
