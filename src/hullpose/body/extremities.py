@@ -55,8 +55,10 @@ def thick_enough(ev: Evidence, head, n, stature0: float) -> bool:
     """Whether end node n's last shank's length is as thick as a leg. The hull holds the body, so a foot's
     hull is about an ankle thick (:data:`ANKLE_RADIUS`), less what the digitising and the skeleton's running
     off-centre take (the rough stature is also rough): :data:`THIN_LIMB`. A prop's leg reaching the floor (a
-    stool's, a chair's, a tripod's) is thinner."""
-    return limb_radius(ev, head, n, stature0) >= THIN_LIMB * ANKLE_RADIUS * stature0
+    stool's, a chair's, a tripod's) is thinner. On a grid where that bound is under a voxel (grid height 64:
+    radii of 0 or 1 voxel) the radius cannot tell them: every end is thick enough."""
+    least = THIN_LIMB * ANKLE_RADIUS * stature0
+    return least < 1.0 or limb_radius(ev, head, n, stature0) >= least
 
 
 def find_feet(ev: Evidence, head, ends: list, stature0: float) -> tuple[list, object]:
