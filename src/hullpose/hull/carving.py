@@ -273,35 +273,35 @@ def _stack_levels(strict: list[Crop], loose: list[Crop]) -> tuple[np.ndarray, np
         x0, y0, x1, y1 = rect
         w, h = x1 - x0, y1 - y0
         offsets[c], crop_sizes[c] = (x0, y0), (w, h)
-        (sc, (sx, sy, _, _)), (lc, (lx, ly, _, _)) = strict[c], loose[c]
-        _fill_levels(sc, sx - x0, sy - y0, lc, lx - x0, ly - y0, stack[c, :h, :w], integral[c, :, : h + 1, : w + 1])
+        planes = []
+        for crop, (x, y, cw, ch) in (strict[c], loose[c]):
+            if (x, y, cw, ch) == (x0, y0, w, h):
+                planes.append(crop)  # (the loose one, as a rule: strict lies inside it)
+                continue
+            plane = np.zeros((h, w), np.uint8)
+            if cw > 0 and ch > 0:
+                plane[y - y0 : y - y0 + ch, x - x0 : x - x0 + cw] = crop
+            planes.append(plane)
+        _fill_levels(planes[0], planes[1], stack[c, :h, :w], integral[c, :, : h + 1, : w + 1])
     return stack, integral, offsets, crop_sizes
 
 
 @njit(cache=True)
-def _fill_levels(strict, sx, sy, loose, lx, ly, level, integral):  # pragma: no cover - numba
-    """One pass over a camera's (h, w) ``level`` crop: 2 strict + loose, and ``integral[0]``, ``integral[1]``
-    the summed-area tables (as cv2.integral, (h+1, w+1)) of the strict and the loose silhouette, whose
-    crops (uint8 0/1) start at (sx, sy) and (lx, ly) in it (background outside them)."""
+def _fill_levels(strict, loose, level, integral):  # pragma: no cover - numba
+    """One pass over a camera's (h, w) strict and loose crops (uint8 0/1): ``level`` = 2 strict + loose, and
+    ``integral[0]``, ``integral[1]`` their summed-area tables (as cv2.integral, (h+1, w+1))."""
     h, w = level.shape
     for x in range(w + 1):
         integral[0, 0, x] = 0
         integral[1, 0, x] = 0
-    sh, sw = strict.shape
-    lh, lw = loose.shape
     for y in range(h):
         integral[0, y + 1, 0] = 0
         integral[1, y + 1, 0] = 0
         rs = 0
         rl = 0
-        ys, yl = y - sy, y - ly
         for x in range(w):
-            st = 0
-            lo = 0
-            if 0 <= ys < sh and 0 <= x - sx < sw:
-                st = strict[ys, x - sx]
-            if 0 <= yl < lh and 0 <= x - lx < lw:
-                lo = loose[yl, x - lx]
+            st = strict[y, x]
+            lo = loose[y, x]
             level[y, x] = 2 * st + lo
             rs += st
             rl += lo
