@@ -15,22 +15,31 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from hullpose.cli import known_fps
 from hullpose.evaluation import evaluate_arrays
 from hullpose.io.cameras import CameraGroup
 from hullpose.io.capture import open_capture
 from hullpose.io.keypoints import KEYPOINT_NAMES, read_keypoints
-from hullpose.pipeline import PipelineOptions, Reconstructor
+from hullpose.pipeline import PipelineOptions, Reconstructor, run_capture
 from hullpose.synthetic import perturb_cameras, reprojection_rms
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
-def mpjpe(cap, options: PipelineOptions, frames: list[int], gt: np.ndarray) -> tuple[float, float]:
-    """MPJPE (mm) and presence of the per-frame keypoints."""
+def mpjpe(cap, options: PipelineOptions, frames: list[int], gt: np.ndarray, tracked: bool = False) -> tuple[float, float]:
+    """MPJPE (mm) and presence of the per-frame keypoints, or with ``tracked`` of the keypoints a default
+    run writes (the frames reconstructed and then tracked, :func:`~hullpose.pipeline.run_capture`)."""
+    if tracked:
+        with tempfile.TemporaryDirectory() as out:
+            run = run_capture(cap, Path(out), frames=frames, options=options, workers=1)
+        kp = run.tracked.keypoints if run.tracked is not None else np.stack([r.keypoints for r in run.results])
+        ev = evaluate_arrays(kp, gt, frames=frames)
+        return ev.mpjpe_mm, ev.presence
     rec = Reconstructor(cap, options)
     pred = []
     for f in frames:
@@ -49,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--rms", type=float, default=2.0, help="RMS reprojection error, pixels (default: %(default)s)")
     ap.add_argument("--step", type=int, default=3)
+    ap.add_argument("--tracked", action="store_true", help="judge what a default run writes: every --step-th frame reconstructed, then tracked")
     args = ap.parse_args(argv)
     if not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
@@ -60,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         name, _, source = spec.partition(":")
         source = source or "auto"
         cap = open_capture(SHARED / name)
+        cap.fps = known_fps(cap)[0]  # tracking smooths in seconds
         frames = cap.frames[:: args.step]
         gf, gk, _ = read_keypoints(SHARED / name / "gt" / "keypoints3d.json")
         gi = {f: i for i, f in enumerate(gf)}
@@ -78,8 +89,8 @@ def main(argv: list[str] | None = None) -> int:
             rms = np.sqrt(np.mean([reprojection_rms(a, b, pts) ** 2 for a, b in zip(exact, cams)]))
             rot = np.mean([np.arccos(np.clip((np.trace(a.R.T @ b.R) - 1) / 2, -1, 1)) * 1e3 for a, b in zip(exact, cams)])
             shift = np.mean([np.linalg.norm(a.t - b.t) * 1e3 for a, b in zip(exact, cams)])  # |t' - t|: the centres move more (rotation x distance)
-            m_all, pres = mpjpe(cap, base, frames, gt)
-            m_tol = m_all if image_source else mpjpe(cap, loose, frames, gt)[0]
+            m_all, pres = mpjpe(cap, base, frames, gt, args.tracked)
+            m_tol = m_all if image_source else mpjpe(cap, loose, frames, gt, args.tracked)[0]
             print(f"| {name} | {source} | {label} | {rms:.2f} | {rot:.2f} | {shift:.1f} | {m_all:.1f} | {m_tol:.1f} | {100 * pres:.1f} |", flush=True)
         cap.close()
     return 0
