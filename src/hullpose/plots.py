@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hullpose.export._common import write_atomically
+from hullpose.io.atomic import write_atomically
 from hullpose.io.keypoints import KEYPOINT_NAMES
 
 

@@ -8,7 +8,7 @@ from export_results import FPS, FRAMES, GAPS, gappy_result, walk_points  # noqa:
 
 from hullpose.errors import HullposeError
 from hullpose.export import export_result, read_markers
-from hullpose.export._common import write_atomically
+from hullpose.io.atomic import write_atomically
 from hullpose.io.keypoints import KEYPOINT_NAMES
 
 

@@ -6,10 +6,8 @@ Axis legend: F frames, K = 18 keypoints.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -107,21 +105,3 @@ def y_up_matrix(up: str) -> np.ndarray:
     except ValueError as exc:
         raise HullposeError(str(exc)) from None
     return swing(up_axis, np.array([[0.0, 1.0, 0.0]]))[0]
-
-
-def write_atomically(path: Path, write: Callable[[Path], None]) -> None:
-    """Call ``write`` on a temporary file next to ``path`` (same suffix), then rename it over ``path``:
-    a crash midway leaves the old file (or none), never a truncated one."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def write_text_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (see :func:`write_atomically`)."""
-    write_atomically(path, lambda tmp: tmp.write_text(text, newline=""))

@@ -26,7 +26,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hullpose.body.kinematics import JOINT_NAMES, PARENT
-from hullpose.export._common import metres_per_unit, write_text_atomically, y_up_matrix
+from hullpose.export._common import metres_per_unit, y_up_matrix
+from hullpose.io.atomic import write_text_atomically
 from hullpose.io.skeleton_file import Motion
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hullpose.export._common import Markers, write_atomically
+from hullpose.export._common import Markers
+from hullpose.io.atomic import write_atomically
 from hullpose.io.keypoints import KEYPOINT_NAMES
 
 #: ``POINT:Y_SCREEN`` of each up axis (the axis pointing up on the viewer's screen).

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hullpose.export._common import Markers, write_text_atomically
+from hullpose.export._common import Markers
+from hullpose.io.atomic import write_text_atomically
 from hullpose.io.keypoints import KEYPOINT_NAMES
 
 

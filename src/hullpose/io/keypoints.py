@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
 from hullpose.errors import HullposeError
+from hullpose.io.atomic import write_text_atomically
 
 #: The 18 keypoints in the order of every result file (left/right are the person's own).
 KEYPOINT_NAMES: tuple[str, ...] = (
@@ -72,19 +72,7 @@ def write_keypoints(
                 pts.append([round(float(x), 6), round(float(y), 6), round(float(z), 6), round(float(c), 4)])
         out_frames.append({"frame": int(f), "keypoints3d": pts})
     doc = {"keypoints": list(KEYPOINT_NAMES), "units": units, "up": up, "fps": fps, "frames": out_frames}
-    _write_atomically(Path(path), json.dumps(doc, separators=(",", ":")))
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary file next to ``path``, then rename it over ``path``: a crash midway
-    leaves the old file (or none), never a truncated one."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # open() keeps the umask's permissions
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_text_atomically(Path(path), json.dumps(doc, separators=(",", ":")))
 
 
 def read_keypoints(path: Path) -> tuple[list[int], np.ndarray, dict]:

@@ -4,7 +4,6 @@ camera or all of them tiled, written as PNG frames or an MP4 video."""
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 from typing import Iterable, Iterator
 
@@ -12,6 +11,7 @@ import cv2
 import numpy as np
 
 from hullpose.errors import HullposeError
+from hullpose.io.atomic import write_atomically
 from hullpose.io.cameras import Camera
 from hullpose.io.keypoints import BONES, INDEX
 
@@ -96,38 +96,37 @@ def tile(images: list[np.ndarray], width: int = TILE_WIDTH) -> np.ndarray:
 def write_png(path: Path, image: np.ndarray) -> None:
     """Write an RGB image as PNG, atomically (a temporary file renamed)."""
     path = Path(path)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.png")
-    try:
+
+    def write(tmp: Path) -> None:
         if not cv2.imwrite(str(tmp), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):
             raise HullposeError(f"{path}: cannot write the PNG")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+
+    write_atomically(path, write)
 
 
 def write_mp4(path: Path, images: Iterable[np.ndarray], fps: float) -> int:
     """Write RGB images (all one size) as an MP4 video (OpenCV's ``mp4v``), atomically; returns the frame count."""
     path = Path(path)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.mp4")
-    writer, count = None, 0
-    try:
-        for im in images:
-            if writer is None:
-                writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (im.shape[1], im.shape[0]))
-                if not writer.isOpened():
-                    raise HullposeError(f"{path}: OpenCV cannot write an MP4 video here")
-            writer.write(cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
-            count += 1
-        if writer is None:
-            raise HullposeError(f"{path}: no frames to write")
-        writer.release()
+    count = 0
+
+    def write(tmp: Path) -> None:
+        nonlocal count
         writer = None
-        os.replace(tmp, path)
-    finally:
-        if writer is not None:
-            writer.release()
-        tmp.unlink(missing_ok=True)
+        try:
+            for im in images:
+                if writer is None:
+                    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (im.shape[1], im.shape[0]))
+                    if not writer.isOpened():
+                        raise HullposeError(f"{path}: OpenCV cannot write an MP4 video here")
+                writer.write(cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
+                count += 1
+            if writer is None:
+                raise HullposeError(f"{path}: no frames to write")
+        finally:
+            if writer is not None:
+                writer.release()  # before the rename: the container is finished on release
+
+    write_atomically(path, write)
     return count
 
 

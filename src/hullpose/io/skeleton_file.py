@@ -31,7 +31,8 @@ from hullpose.body.kinematics import (
     quaternions_to_matrices,
 )
 from hullpose.errors import HullposeError
-from hullpose.io.keypoints import KEYPOINT_NAMES, _write_atomically
+from hullpose.io.atomic import write_text_atomically
+from hullpose.io.keypoints import KEYPOINT_NAMES
 
 FORMAT = "hullpose-skeleton"
 VERSION = 1
@@ -94,7 +95,7 @@ def write_skeleton(path: Path, motion: Motion, *, units: str = "m", up: str = "+
         "quaternions": "w, x, y, z; local to the parent joint",
         "joints": joints, "frames": frames,
     }  # fmt: skip
-    _write_atomically(Path(path), json.dumps(doc) + "\n")
+    write_text_atomically(Path(path), json.dumps(doc) + "\n")
 
 
 def read_skeleton(path: Path) -> tuple[Motion, dict]:

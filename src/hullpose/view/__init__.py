@@ -19,7 +19,8 @@ from scipy import ndimage
 
 from hullpose.body.kinematics import swing
 from hullpose.errors import HullposeError
-from hullpose.export._common import metres_per_unit, result_file, write_text_atomically
+from hullpose.export._common import metres_per_unit, result_file
+from hullpose.io.atomic import write_text_atomically
 from hullpose.io.cameras import Camera, up_vector
 from hullpose.io.keypoints import BONES, read_keypoints
 from hullpose.io.runlog import HEADER_KEY
