@@ -209,15 +209,8 @@ def _carve_weighted(
     """:func:`carve` with a weight per camera's miss: a voxel survives when its weighted misses are at most
     ``allowed_misses`` and at least two silhouettes hold it. ``partner[c]`` (or -1): a camera whose
     silhouette holds camera c's, so that c's hit is its partner's too and the box kernel skips that test."""
-    sizes = np.array([[m.shape[1], m.shape[0]] for m in masks], np.int64)
-    intr = np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1], c.K[1, 2]] for c in cameras])
-    dist = np.array([c.dist for c in cameras])
-    has_dist = _distortion_kinds(cameras)
-    tx, ty, tz = _axis_tables(cameras, np.asarray(origin, float), float(voxel_size), tuple(shape))
+    sizes, intr, dist, has_dist, tx, ty, tz, r_safe, curv, curv_dr, z_floor = _projection_tables(cameras, masks, origin, voxel_size, shape)
     radius = float(voxel_size) * np.sqrt(3) / 2 if conservative else 0.0
-    r_safe = np.array([_monotonic_radius(tuple(c.dist)) if c.has_distortion else np.inf for c in cameras])
-    curv, curv_dr = _curvature_tables(intr, dist, has_dist, r_safe)
-    z_floor = _depth_floors(tx, ty, tz)
     windows = _grid_windows(tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, sizes, radius)
     stack, offsets, crop_sizes = _crop_masks(masks, windows)
     weight, partner = np.ascontiguousarray(weight, np.int64), np.ascontiguousarray(partner, np.int64)
@@ -230,6 +223,20 @@ def _carve_weighted(
         tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, stack, integral, offsets, crop_sizes, sizes, allowed_misses,
         radius, block, leaf, weight, partner,
     )
+
+
+def _projection_tables(cameras: list, masks: list[np.ndarray], origin: np.ndarray, voxel_size: float, shape: tuple[int, int, int]) -> tuple:
+    """What the carving kernels read of the cameras and the grid: image sizes (C, 2) from ``masks``,
+    intrinsics (C, 5), distortions, their kinds, the per-axis projection tables, the radii up to which each
+    lens is monotonic, the curvature tables of the box bounds and each camera's nearest depth."""
+    sizes = np.array([[m.shape[1], m.shape[0]] for m in masks], np.int64)
+    intr = np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1], c.K[1, 2]] for c in cameras])
+    dist = np.array([c.dist for c in cameras])
+    has_dist = _distortion_kinds(cameras)
+    tx, ty, tz = _axis_tables(cameras, np.asarray(origin, float), float(voxel_size), tuple(shape))
+    r_safe = np.array([_monotonic_radius(tuple(c.dist)) if c.has_distortion else np.inf for c in cameras])
+    curv, curv_dr = _curvature_tables(intr, dist, has_dist, r_safe)
+    return sizes, intr, dist, has_dist, tx, ty, tz, r_safe, curv, curv_dr, _depth_floors(tx, ty, tz)
 
 
 Crop = tuple[np.ndarray, tuple[int, int, int, int]]  # a silhouette's rectangle (uint8 0/1) and the rectangle x, y, w, h
@@ -317,14 +324,7 @@ def _carve_levels(
     read from one mask of both levels (:func:`_carve_blocks_levels`); the same voxels as :func:`_carve_weighted` on
     the 2C strict and loose silhouettes, which projected every voxel twice per camera. ``crops``: the
     levels already stacked (:func:`_stack_levels`; ``strict`` and ``loose`` then only give the image sizes)."""
-    sizes = np.array([[m.shape[1], m.shape[0]] for m in loose], np.int64)
-    intr = np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1], c.K[1, 2]] for c in cameras])
-    dist = np.array([c.dist for c in cameras])
-    has_dist = _distortion_kinds(cameras)
-    tx, ty, tz = _axis_tables(cameras, np.asarray(origin, float), float(voxel_size), tuple(shape))
-    r_safe = np.array([_monotonic_radius(tuple(c.dist)) if c.has_distortion else np.inf for c in cameras])
-    curv, curv_dr = _curvature_tables(intr, dist, has_dist, r_safe)
-    z_floor = _depth_floors(tx, ty, tz)
+    sizes, intr, dist, has_dist, tx, ty, tz, r_safe, curv, curv_dr, z_floor = _projection_tables(cameras, loose, origin, voxel_size, shape)
     if crops is None:
         windows = _grid_windows(tx, ty, tz, z_floor, intr, dist, has_dist, r_safe, curv, curv_dr, sizes, 0.0)
         crops = _crop_levels(strict, loose, windows)
