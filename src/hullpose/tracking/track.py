@@ -22,7 +22,7 @@ from functools import reduce
 from typing import Sequence
 
 import numpy as np
-from scipy.ndimage import binary_closing
+from scipy.ndimage import binary_closing, find_objects, label
 
 from hullpose.body.kinematics import JOINT_NAMES, Skeleton, forward_kinematics, inverse_kinematics, joint_keypoints
 from hullpose.errors import HullposeError
@@ -221,10 +221,12 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
     stature = stature_of(lengths)
     lam = penalty_for_cutoff(params.cutoff_hz, fps / grid.step)
     evidence = conf * np.where(length_outliers(points, lengths, params.length_tolerance * stature), WEAK_EVIDENCE, 1.0)
-    segments, trust = _segments(points, evidence, lam, stature, fps, grid.step, params)
+    scale = stature * params.outlier_scale
+    first = _smooth_all(points, evidence, lam, scale)  # the whole timeline in one stretch
+    segments, trust = _segments(evidence, first[1], fps / grid.step, params)
     with contextlib.suppress(ValueError):  # measured again on the evidence the first pass trusted, if it saw every bone
         lengths = sequence_lengths(points, trust)
-    smoothed, weights, states = _fit_segments(points, evidence, segments, lam, stature * params.outlier_scale)
+    smoothed, weights, states = _fit_segments(points, evidence, segments, lam, scale, first)
     posed = np.isfinite(smoothed).all(axis=(1, 2))
     root, rot = inverse_kinematics(hold_to_lengths(smoothed[posed], np.maximum(weights[posed], 0.05), lengths))
     out = np.full((grid.length, 18, 4), np.nan)
@@ -257,34 +259,28 @@ def _smooth_all(points: np.ndarray, evidence: np.ndarray, lam: float, scale: flo
     return sm, w
 
 
-def _segments(points, evidence, lam, stature, fps, step, params: TrackingParams) -> tuple[list[tuple[int, int]], np.ndarray]:
-    """Stretches of the timeline tracked on their own: split where the evidence was rejected for longer
-    than ``lost_after_s`` (the track is lost there and starts again from the evidence); and (F, K) how far
-    a first pass over the whole timeline trusted each keypoint's evidence (1 = fully)."""
-    _, w = _smooth_all(points, evidence, lam, stature * params.outlier_scale)
+def _segments(evidence: np.ndarray, weights: np.ndarray, rate: float, params: TrackingParams) -> tuple[list[tuple[int, int]], np.ndarray]:
+    """Stretches of the timeline tracked on their own, split where the evidence was rejected for longer
+    than ``lost_after_s`` (the track is lost there and starts again from the evidence), from the final
+    ``weights`` of a first pass over the whole timeline (``rate``: its samples per second); and (F, K) how
+    far that pass trusted each keypoint's evidence (1 = fully)."""
     has = evidence.sum(axis=1) > 0
-    kept = np.where(has, w.sum(axis=1) / np.maximum(evidence.sum(axis=1), 1e-12), 1.0)
+    kept = np.where(has, weights.sum(axis=1) / np.maximum(evidence.sum(axis=1), 1e-12), 1.0)
     rejected = has & (kept < params.rejected_below)
-    gap = max(1, int(round(0.1 * fps / step)))  # a few frames that happen to agree do not end a lost stretch
+    gap = max(1, int(round(0.1 * rate)))  # a few frames that happen to agree do not end a lost stretch
     rejected = binary_closing(np.pad(rejected, gap + 1), np.ones(2 * gap + 1, bool))[gap + 1 : -gap - 1]
-    longest = max(2, int(round(params.lost_after_s * fps / step)))
-    starts, s = [0], 0
-    while s < len(rejected):
-        if rejected[s]:
-            e = s
-            while e < len(rejected) and rejected[e]:
-                e += 1
-            if e - s > longest:
-                starts.append(s)
-            s = e
-        else:
-            s += 1
+    longest = max(2, int(round(params.lost_after_s * rate)))
+    runs = find_objects(label(rejected)[0])
+    starts = [0] + [run.start for (run,) in runs if run.stop - run.start > longest]
     segments = [(a, b) for a, b in zip(starts, starts[1:] + [len(rejected)]) if b > a]
-    return segments, np.where(evidence > 0, w / np.maximum(evidence, 1e-12), 0.0)
+    return segments, np.where(evidence > 0, weights / np.maximum(evidence, 1e-12), 0.0)
 
 
-def _fit_segments(points, evidence, segments, lam, scale) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Smoothed positions (NaN outside any tracked stretch), final weights and each frame's state."""
+def _fit_segments(points, evidence, segments, lam, scale, whole) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Smoothed positions (NaN outside any tracked stretch), final weights and each frame's state.
+
+    ``whole``: :func:`_smooth_all` of the whole timeline, which is a stretch's own fit when the stretch
+    is the whole timeline with evidence at both ends (the usual case: not smoothed again)."""
     sm = np.full(points.shape, np.nan)
     w = np.zeros(evidence.shape)
     states = ["untracked"] * len(points)
@@ -293,7 +289,7 @@ def _fit_segments(points, evidence, segments, lam, scale) -> tuple[np.ndarray, n
         if len(has) < 2:
             continue
         lo, hi = has[0], has[-1] + 1  # no extrapolation past the last evidence
-        s, ww = _smooth_all(points[lo:hi], evidence[lo:hi], lam, scale)
+        s, ww = whole if (lo, hi) == (0, len(points)) else _smooth_all(points[lo:hi], evidence[lo:hi], lam, scale)
         sm[lo:hi], w[lo:hi] = s, ww
         for i in range(lo, hi):
             states[i] = "tracked" if evidence[i].sum() > 0 else "filled"
