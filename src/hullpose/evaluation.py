@@ -59,8 +59,7 @@ def evaluate_arrays(pred: np.ndarray, gt: np.ndarray, *, to_mm: float = 1000.0, 
     gt = np.asarray(gt, float)[..., :3]
     if pred.shape[:2] != gt.shape[:2]:
         raise ValueError(f"prediction {pred.shape} and ground truth {gt.shape} differ in frames or keypoints")
-    present = (pred[..., 3] > 0) & np.all(np.isfinite(pred[..., :3]), axis=-1)
-    err = np.linalg.norm(pred[..., :3] - gt, axis=-1) * to_mm
+    present, err = _found_and_errors(pred, gt, to_mm)
     valid = present & np.all(np.isfinite(gt), axis=-1)
     e = err[valid]
     # a frame is swapped when mirroring the prediction's sides brings it closer to the truth
@@ -135,9 +134,15 @@ def evaluate_files(result: Path, ground_truth: Path) -> Evaluation:
 def keypoint_errors(result: Path, ground_truth: Path) -> tuple[list[int], np.ndarray]:
     """The common frames and (F, 18) each keypoint's error there, millimetres (NaN where it is missing)."""
     frames, pred, gt, to_mm = common_frames(result, ground_truth)
-    present = (pred[..., 3] > 0) & np.all(np.isfinite(pred[..., :3]), axis=-1)
-    err = np.linalg.norm(pred[..., :3] - gt[..., :3], axis=-1) * to_mm
+    present, err = _found_and_errors(pred, gt, to_mm)
     return frames, np.where(present, err, np.nan)
+
+
+def _found_and_errors(pred: np.ndarray, gt: np.ndarray, to_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """(F, 18) which predicted keypoints were found (confidence > 0, finite), and each one's distance to the
+    truth in millimetres."""
+    present = (pred[..., 3] > 0) & np.all(np.isfinite(pred[..., :3]), axis=-1)
+    return present, np.linalg.norm(pred[..., :3] - gt[..., :3], axis=-1) * to_mm
 
 
 def common_frames(result: Path, ground_truth: Path) -> tuple[list[int], np.ndarray, np.ndarray, float]:

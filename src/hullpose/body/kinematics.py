@@ -65,7 +65,7 @@ _REST: dict[str, np.ndarray] = {
 #: (J, 3) unit direction of each joint's offset from its parent at rest (zero for the root, spine, neck_base).
 REST_DIRECTION: np.ndarray = np.array([_REST.get(n, np.zeros(3)) for n in JOINT_NAMES])
 
-#: The bones with a length, as (parent keypoint, child keypoint) of the joint that ends them.
+#: The joints that end a bone with a length (all but the root and the two zero-length joints).
 BONE_JOINTS: tuple[int, ...] = tuple(j for j in range(len(JOINT_NAMES)) if REST_DIRECTION[j].any())
 
 #: Joints whose length is the same bone on the left and the right (mirror pairs, by joint index).
