@@ -16,7 +16,7 @@ import pytest
 
 from hullpose import synthetic as syn
 from hullpose.cli import build_parser
-from hullpose.io import keypoints as kpio
+from hullpose.io import atomic
 from hullpose.io.capture import open_capture
 from hullpose.io.keypoints import read_keypoints, write_keypoints
 from hullpose.pipeline import MIN_PARALLEL_FRAMES, default_workers, run_capture
@@ -106,7 +106,7 @@ def test_keypoints_are_written_atomically(tmp_path, monkeypatch):
     def crash(src, dst):
         raise OSError("disk full")
 
-    monkeypatch.setattr(kpio.os, "replace", crash)
+    monkeypatch.setattr(atomic.os, "replace", crash)  # the rename every final file goes through
     with pytest.raises(OSError, match="disk full"):
         write_keypoints(path, [0, 1], np.zeros((2, 18, 4)))
     assert path.read_text() == before  # the old result is intact
