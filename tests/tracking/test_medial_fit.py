@@ -1,4 +1,5 @@
-"""Elbows and knees fitted to the medial axis: known circles, a displaced elbow brought back onto its arm."""
+"""Limbs fitted to the medial axis: known circles, a displaced elbow brought back onto its arm, a hand the
+track lost found again, an arm taken for a leg for a stretch of frames repaired by tracking."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from hullpose.io.keypoints import INDEX
 from hullpose.skeleton.medial import medial_points
 from hullpose.hull.volume import Volume
 from hullpose.synthetic import motion_pose, pose_keypoints
-from hullpose.tracking.medial_fit import fit_to_medial_axis, middle_joint_circle
+from hullpose.tracking import track
+from hullpose.tracking.medial_fit import fit_to_medial_axis, middle_joint_circle, search_limb_ends
 from hullpose.tracking.bones import sequence_lengths, stature_of
 
 
@@ -68,3 +70,81 @@ def test_medial_points_thin_out_a_skeleton_to_one_per_cell():
     assert pts.dtype == np.float32 and len(pts) == 10
     np.testing.assert_allclose(np.diff(pts[:, 0]), 0.03, atol=1e-6)
     assert medial_points(np.zeros((0, 3), int), vol).shape == (0, 3)
+
+
+def _raise_arms(frames) -> np.ndarray:
+    return np.array([pose_keypoints(motion_pose("raise_arms", f, 30.0)) for f in frames])
+
+
+def test_an_untrusted_hand_is_found_on_its_arm():
+    truth = _raise_arms((30, 31, 32))
+    lengths = sequence_lengths(truth)
+    medial = [_bone_points(k) for k in truth]
+    hand, elbow = INDEX["left_hand"], INDEX["left_elbow"]
+    poses = truth.copy()
+    poses[:, hand] += [0.12, -0.08, -0.06]  # 16 cm off: the fine fit alone cannot bring it back
+    poses[:, elbow] += [0.05, 0.0, -0.05]
+    trusted = np.ones(poses.shape[:2], bool)
+    trusted[:, hand] = False
+    found, moved = search_limb_ends(poses, trusted, medial, lengths, stature_of(lengths))
+    assert moved[:, hand].all() and moved[:, elbow].all()
+    assert np.linalg.norm(found[:, hand] - truth[:, hand], axis=1).max() < 0.03
+    assert np.linalg.norm(found[:, elbow] - truth[:, elbow], axis=1).max() < 0.04
+    others = [k for k in range(18) if k not in (hand, elbow)]
+    np.testing.assert_array_equal(found[:, others], poses[:, others])
+    # a trusted hand is not searched for, and without medial points there is nothing to search
+    for kept, axes in ((np.ones_like(trusted), medial), (trusted, [None] * 3)):
+        same, none = search_limb_ends(poses, kept, axes, lengths, stature_of(lengths))
+        assert not none.any() and np.array_equal(same, poses)
+
+
+def test_a_hand_is_not_moved_onto_an_axis_that_does_not_fit_its_arm():
+    truth = _raise_arms((30,))
+    lengths = sequence_lengths(truth)
+    hand = INDEX["left_hand"]
+    trusted = np.ones(truth.shape[:2], bool)
+    trusted[:, hand] = False
+    far = _bone_points(truth[0]) + np.float32(1.0)  # the axis a metre away
+    found, moved = search_limb_ends(truth, trusted, [far], lengths, stature_of(lengths))
+    assert not moved.any() and np.array_equal(found, truth)
+
+
+def test_an_arm_taken_for_a_leg_is_repaired_by_tracking():
+    """For the first 13 frames (0.43 s, the arms rising fast) the per-frame method puts the left arm's elbow
+    and hand on the left leg's knee and ankle, as in a deep squat with the hands by the knees; the hull's
+    medial axis still shows the arm. Without it the track can only extrapolate back from where the arm is
+    seen."""
+    frames = list(range(15, 55))
+    truth = _raise_arms(frames)
+    rng = np.random.default_rng(3)
+    kp = np.concatenate([truth + rng.normal(scale=0.008, size=truth.shape), np.full(truth.shape[:2] + (1,), 0.8)], axis=-1)
+    wrong = slice(0, 13)
+    kp[wrong, INDEX["left_elbow"], :3] = truth[wrong, INDEX["left_knee"]]
+    kp[wrong, INDEX["left_hand"], :3] = truth[wrong, INDEX["left_ankle"]]
+    medial = [_bone_points(k) for k in truth]
+    hand = INDEX["left_hand"]
+    without = track(frames, kp, 30.0).keypoints
+    with_axis = track(frames, kp, 30.0, medial=medial).keypoints
+    err_without = np.linalg.norm(without[wrong, hand, :3] - truth[wrong, hand], axis=1)
+    err_with = np.linalg.norm(with_axis[wrong, hand, :3] - truth[wrong, hand], axis=1)
+    assert err_without.max() > 0.15  # smoothing alone bridges the stretch badly
+    assert err_with.max() < 0.05
+
+
+def test_a_limb_is_not_found_along_another_limbs_axis():
+    """A medial line a limb could lie along is taken, unless another limb of the track already runs along it."""
+    from scipy.spatial import cKDTree
+
+    from hullpose.tracking.medial_fit import _search_end
+
+    stature = 1.7
+    t = np.linspace(0.0, 0.3, 16)[:, None]
+    axis = np.concatenate([t * [1.0, 0.0, 0.0], [0.3, 0.0, 0.0] + t[1:] * [0.0, 1.0, 0.0]])  # an arm bent at a right angle, 2 cm apart
+    root, end, expected = axis[0], np.array([0.45, 0.2, 0.0]), np.array([0.35, 0.25, 0.0])
+    tree = cKDTree(axis)
+    found = _search_end(tree, root, end, expected, 0.3, 0.3, stature, 0.015, axis + [0.0, 0.0, 1.0])  # the others far off
+    assert found is not None
+    hand, elbow = found
+    np.testing.assert_allclose(hand, [0.3, 0.3, 0.0], atol=0.025)
+    np.testing.assert_allclose(elbow, [0.3, 0.0, 0.0], atol=0.03)
+    assert _search_end(tree, root, end, expected, 0.3, 0.3, stature, 0.015, axis) is None  # another limb lies there

@@ -7,6 +7,13 @@ points along the bones, each clipped so one far point does not decide), with a p
 track had it. An elbow the per-frame method put inside the torso, or off the arm where a hand rests on a
 knee, comes back onto the arm; a limb whose best bones still lie off the medial axis is left as it was.
 
+Where the track does not trust a limb's end (its evidence contradicted the track: in a deep squat a hand
+resting by the knee is taken for a foot, and the arm's keypoints for a stretch of frames come from another
+limb), the end itself is searched for first (:func:`search_limb_ends`): among the medial points near
+where it is expected, the one whose limb, bones held to their lengths, lies closest to the medial axis
+without running along another limb or the trunk; swept forward and backward through the sequence, so
+that a limb is followed on the hull from the frames where it was seen.
+
 Axis legend: F frames, K = 18 keypoints, N points on the circle.
 """
 
@@ -25,6 +32,20 @@ LIMBS: tuple[tuple[int, int, int], ...] = tuple(
     for a, b, c in (("shoulder", "elbow", "hand"), ("hip", "knee", "ankle"))
 )
 _CIRCLE = 48
+#: Neck, chest and pelvis: the trunk's axis, which no limb runs along.
+_TRUNK_AXIS = [INDEX["neck"], INDEX["chest"], INDEX["pelvis"]]
+#: Points on each candidate's circle in :func:`search_limb_ends`: all candidates are scored on a coarse
+#: circle, the :data:`_REFINED` best of them on the fine one (the middle joint is fitted finely after).
+_SEARCH_CIRCLE = 36
+_COARSE_CIRCLE = 8
+_COARSE_ALONG = np.linspace(0.0, 1.0, 6)[1:-1, None, None]
+_REFINED = 4
+#: ...together with the candidates within this share of the stature of them (the medial points lie ~2 cm apart).
+_NEIGHBOURS = 0.02
+#: Two limbs' axes lie at least this far apart on average (share of the stature): two limbs' thickness.
+_APART = 0.05
+#: Distances from the medial axis are clipped at this share of the stature.
+_CLIP = 0.035
 _ALONG = np.linspace(0.0, 1.0, 8)[:, None, None]
 
 
@@ -56,6 +77,119 @@ def _best_on_circle(tree: cKDTree, root, middle, end, circle: np.ndarray, clip: 
     return circle[best], float(off[best])
 
 
+def _limb_offsets(
+    tree: cKDTree, root: np.ndarray, ends: np.ndarray, upper: float, lower: float, clip: float, n: int, along: np.ndarray = _ALONG
+) -> tuple[np.ndarray, np.ndarray]:
+    """For each of ``ends`` (C, 3): the mean clipped distance from the medial axis of the best of ``n``
+    limbs from ``root`` to it (bones ``upper`` and ``lower`` long, sampled at fractions ``along``; inf
+    where they cannot reach), and that limb's middle joint (C, 3)."""
+    d = ends - root
+    dist = np.linalg.norm(d, axis=1)
+    ok = (dist > abs(upper - lower)) & (dist < upper + lower) & (dist > 1e-9)
+    off, middle = np.full(len(ends), np.inf), np.full(ends.shape, np.nan)
+    if not ok.any():
+        return off, middle
+    axis = d[ok] / dist[ok, None]
+    centre = (upper**2 - lower**2 + dist[ok] ** 2) / (2 * dist[ok])  # the circle's centre, from the root along the axis
+    radius = np.sqrt(np.maximum(upper**2 - centre**2, 0.0))
+    helper = np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    p = np.cross(axis, helper)
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    q = np.cross(axis, p)
+    angle = np.linspace(0.0, 2 * np.pi, n, endpoint=False)[None, :, None]
+    circles = (root + centre[:, None] * axis)[:, None] + radius[:, None, None] * (np.cos(angle) * p[:, None] + np.sin(angle) * q[:, None])  # (C, n, 3)
+    t = along[:, :, :, None]  # (S, 1, 1, 1)
+    samples = np.concatenate([root + t * (circles - root), circles + t * (ends[ok][:, None] - circles)])  # (2S, C, n, 3)
+    dist_axis, _ = tree.query(samples.reshape(-1, 3), distance_upper_bound=clip)  # inf beyond: clipped
+    cost = np.minimum(dist_axis.reshape(samples.shape[:3]), clip).mean(axis=0)  # (C, n)
+    best = np.argmin(cost, axis=1)
+    off[ok] = cost[np.arange(len(best)), best]
+    middle[ok] = circles[np.arange(len(best)), best]
+    return off, middle
+
+
+def search_limb_ends(
+    poses: np.ndarray, trusted: np.ndarray, medial: list[np.ndarray | None], lengths: np.ndarray, stature: float, *, tolerance: float = 0.015
+) -> tuple[np.ndarray, np.ndarray]:
+    """Hands and ankles the track does not trust (``trusted`` (F, K) False) searched for on the medial axis.
+
+    Candidates are the frame's medial points near where the end is expected: beside the end of the
+    frame before (forward sweep) or after (backward sweep) when that one was trusted or found, else the
+    track's own end. Each is scored by how close to the medial axis the best limb from the track's root
+    to it lies (:func:`_limb_offsets`, bones at the skeleton's ``lengths``), plus the same pull towards
+    where it was expected as :func:`fit_to_medial_axis`. The best replaces the end, and its limb's middle
+    joint the elbow or knee, when it lies within ``tolerance`` x stature of the axis on average and closer
+    than the track's own limb does. So a stretch the track bridged badly (or, at the start or end of a
+    sequence, extrapolated) is followed on the hull from the frames where the limb was seen. Returns the
+    poses and (F, K) True where a keypoint moved.
+
+    A candidate farther than sqrt(clip / pull) from where the end is expected cannot win (its pull alone
+    exceeds any clipped distance), so only those nearer are scored.
+    """
+    out = np.array(poses, float)
+    moved = np.zeros(out.shape[:2], bool)
+    trees: dict[int, cKDTree] = {}
+    usable = [f for f, pts in enumerate(medial) if pts is not None and len(pts) >= 2 and np.all(np.isfinite(out[f]))]
+    for r, m, e in LIMBS:
+        upper, lower = lengths[JOINT_INDEX[KEYPOINT_NAMES[m]]], lengths[JOINT_INDEX[KEYPOINT_NAMES[e]]]
+        for step in (1, -1):
+            seen = set(usable)
+            for f in usable[::step]:
+                if trusted[f, e] or moved[f, e]:
+                    continue
+                prev = f - step
+                anchored = prev in seen and (trusted[prev, e] or moved[prev, e])
+                if f not in trees:
+                    trees[f] = cKDTree(np.asarray(medial[f], float))
+                expected = out[prev if anchored else f, e]
+                found = _search_end(trees[f], out[f, r], out[f, e], expected, upper, lower, stature, tolerance, _other_bones(out[f], e))
+                if found is not None:
+                    out[f, e], out[f, m] = found
+                    moved[f, [m, e]] = True
+    return out, moved
+
+
+def _other_bones(pose: np.ndarray, end: int) -> np.ndarray:
+    """Points along the bones of a pose's limbs other than the one ending at keypoint ``end``, and along its trunk."""
+    return np.concatenate([_bone_samples(*pose[[a, b, c]]) for a, b, c in LIMBS if c != end] + [_bone_samples(*pose[_TRUNK_AXIS])])
+
+
+def _bone_samples(root: np.ndarray, middle: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """(16, 3) points along a limb's two bones."""
+    return np.concatenate([root + _ALONG[:, 0] * (middle - root), middle + _ALONG[:, 0] * (end - middle)])
+
+
+def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, stature: float, tolerance: float, others: np.ndarray):
+    """(end, middle) of the limb from ``root`` whose end is the medial point near ``expected`` that best fits
+    (see :func:`search_limb_ends`), or None when none fits within ``tolerance`` x stature or better than
+    the limb ending at ``end``. A limb running along one of the track's other limbs or its trunk (``others``:
+    points on their bones), nearer on average than two limbs' thickness (:data:`_APART`), is not a
+    candidate: two limbs cannot share one stretch of the medial axis (both hands held before the chest),
+    nor can an arm fold through the torso."""
+    clip, pull = _CLIP * stature, 1.0 / stature
+    own, _ = _limb_offsets(tree, root, end[None], upper, lower, clip, _SEARCH_CIRCLE)
+    if own[0] <= tolerance * stature:  # the track's limb already lies on the axis
+        return None
+    near = tree.data[tree.query_ball_point(expected, np.sqrt(clip / pull))]
+    if len(near) == 0:
+        return None
+    # every other candidate on a coarse circle; then the few best and the candidates next to them on the fine one
+    pulled = pull * np.sum((near - expected) ** 2, axis=1)
+    sparse = np.arange(0, len(near), 2)
+    coarse, _ = _limb_offsets(tree, root, near[sparse], upper, lower, clip, _COARSE_CIRCLE, _COARSE_ALONG)
+    seeds = near[sparse[np.argsort(coarse + pulled[sparse])[:_REFINED]]]
+    few = np.flatnonzero(np.min(np.sum((near[:, None] - seeds[None]) ** 2, axis=2), axis=1) <= (_NEIGHBOURS * stature) ** 2)
+    off, middle = _limb_offsets(tree, root, near[few], upper, lower, clip, _SEARCH_CIRCLE)
+    other_tree = cKDTree(others)
+    for i in np.flatnonzero(np.isfinite(off)):
+        if other_tree.query(_bone_samples(root, middle[i], near[few[i]]))[0].mean() < _APART * stature:
+            off[i] = np.inf
+    best = int(np.argmin(off + pulled[few]))
+    if off[best] <= tolerance * stature and off[best] < own[0]:
+        return near[few[best]], middle[best]
+    return None
+
+
 def fit_to_medial_axis(
     poses: np.ndarray, medial: list[np.ndarray | None], lengths: np.ndarray, stature: float, *, tolerance: float = 0.01
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -69,7 +203,7 @@ def fit_to_medial_axis(
     """
     out = np.array(poses, float)
     moved = np.zeros(out.shape[:2], bool)
-    clip, pull = 0.035 * stature, 1.0 / stature
+    clip, pull = _CLIP * stature, 1.0 / stature
     for f, pts in enumerate(medial):
         if pts is None or len(pts) < 2 or not np.all(np.isfinite(out[f])):
             continue

@@ -29,7 +29,7 @@ from hullpose.errors import HullposeError
 from hullpose.io.skeleton_file import Motion
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, apply_labels, consistent_labels
-from hullpose.tracking.medial_fit import fit_to_medial_axis
+from hullpose.tracking.medial_fit import fit_to_medial_axis, search_limb_ends
 from hullpose.tracking.smoothing import penalty_for_cutoff, robust_smooth
 
 #: Frame rate assumed for the smoothing when a capture does not say its own.
@@ -172,14 +172,21 @@ def _on_timeline(kp: np.ndarray, at: np.ndarray, length: int) -> tuple[np.ndarra
 
 def _with_medial_evidence(fit: "_Fit", points: np.ndarray, conf: np.ndarray, medial: list) -> tuple[np.ndarray, np.ndarray]:
     """The evidence with the first track's elbows and knees fitted to the medial axis in place of the
-    per-frame ones, where the fit found them on it."""
+    per-frame ones, where the fit found them on it; where the track did not trust a hand or an ankle, that
+    limb's end searched for on the medial axis first."""
     poses = np.where(fit.posed[:, None, None], fit.keypoints[..., :3], np.nan)
-    fitted, moved = fit_to_medial_axis(poses, medial, fit.lengths, stature_of(fit.lengths))
-    return np.where(moved[..., None], fitted, points), np.where(moved, np.maximum(conf, MEDIAL_CONFIDENCE), conf)
+    stature = stature_of(fit.lengths)
+    searched, found = search_limb_ends(poses, fit.trusted, medial, fit.lengths, stature)
+    fitted, moved = fit_to_medial_axis(searched, medial, fit.lengths, stature)
+    new_conf = np.where(found, SEARCHED_CONFIDENCE, np.where(moved, np.maximum(conf, MEDIAL_CONFIDENCE), conf))
+    return np.where((moved | found)[..., None], fitted, points), new_conf
 
 
 #: Confidence of an elbow or knee fitted to the medial axis, as evidence for the second track.
 MEDIAL_CONFIDENCE = 0.9
+#: Confidence of a limb's end found by searching the medial axis (and of the middle joint found with it):
+#: the track chose it, not the per-frame method, so it counts for half.
+SEARCHED_CONFIDENCE = 0.5
 
 
 @dataclass
@@ -192,6 +199,7 @@ class _Fit:
     states: list[str]
     root: np.ndarray
     rotations: np.ndarray
+    trusted: np.ndarray  # (T, K) whether the track kept a keypoint's evidence (at least half its weight)
 
     def tracked(self, frames: list[int], at: np.ndarray, grid: "_Timeline", relabelled: dict[int, str]) -> Tracked:
         """The pass as the :class:`Tracked` of the frames asked for."""
@@ -232,9 +240,9 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
     out = np.full((grid.length, 18, 4), np.nan)
     out[..., 3] = 0.0
     out[posed, :, :3] = joint_keypoints(forward_kinematics(Skeleton(lengths), root, rot)[0])
-    trusted = weights >= 0.5 * np.maximum(conf, 1e-12)
-    out[posed, :, 3] = np.where(trusted & (conf > 0), conf, params.fitted_confidence)[posed]
-    return _Fit(lengths, out, posed, states, root, rot)
+    trusted = (weights >= 0.5 * np.maximum(conf, 1e-12)) & (conf > 0)
+    out[posed, :, 3] = np.where(trusted, conf, params.fitted_confidence)[posed]
+    return _Fit(lengths, out, posed, states, root, rot, trusted)
 
 
 def _relabel(points: np.ndarray, conf: np.ndarray, grid: _Timeline, params: TrackingParams) -> dict[int, str]:
