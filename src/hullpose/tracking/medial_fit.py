@@ -132,13 +132,16 @@ def search_limb_ends(
     usable = [f for f, pts in enumerate(medial) if pts is not None and len(pts) >= 2 and np.all(np.isfinite(out[f]))]
     for r, m, e in LIMBS:
         upper, lower = lengths[JOINT_INDEX[KEYPOINT_NAMES[m]]], lengths[JOINT_INDEX[KEYPOINT_NAMES[e]]]
+        failed_unanchored: set[int] = set()  # searched from the track's own end: the same search either way
+        seen = set(usable)
         for step in (1, -1):
-            seen = set(usable)
             for f in usable[::step]:
                 if trusted[f, e] or moved[f, e]:
                     continue
                 prev = f - step
                 anchored = prev in seen and (trusted[prev, e] or moved[prev, e])
+                if not anchored and f in failed_unanchored:
+                    continue
                 if f not in trees:
                     trees[f] = cKDTree(np.asarray(medial[f], float))
                 expected = out[prev if anchored else f, e]
@@ -146,6 +149,8 @@ def search_limb_ends(
                 if found is not None:
                     out[f, e], out[f, m] = found
                     moved[f, [m, e]] = True
+                elif not anchored:
+                    failed_unanchored.add(f)
     return out, moved
 
 
