@@ -102,6 +102,26 @@ def test_hips_midpoint_is_centred_front_to_back_in_the_hull():
     np.testing.assert_array_equal(centre_front_to_back(sub + 500.0, mid, up, lateral, H), mid)
 
 
+def test_hips_turn_with_the_pelvis_section_not_with_the_legs():
+    from hullpose.body.trunk import pelvis_lateral
+
+    H = 100.0
+    g = np.stack(np.meshgrid(np.arange(-12, 13), np.arange(-12, 13), np.arange(-6, 7), indexing="ij"), -1).reshape(-1, 3).astype(float)
+    up, legs_right = np.array([0.0, 0, 1]), np.array([1.0, 0.2, 0.0])  # the legs' facing, tilted out of the horizontal
+    oval = g[(g[:, 0] / 10.0) ** 2 + (g[:, 1] / 6.5) ** 2 <= 1.0]  # 20 wide, 13 deep: a pelvis's section
+    turn = np.radians(35.0)
+    rot = np.array([[np.cos(turn), -np.sin(turn), 0], [np.sin(turn), np.cos(turn), 0], [0, 0, 1]])
+    got = pelvis_lateral(oval @ rot.T, np.zeros(3), up, legs_right, H)
+    assert got @ up == pytest.approx(0.0, abs=1e-9) and np.linalg.norm(got) == pytest.approx(1.0)
+    assert np.degrees(np.arccos(min(got @ rot[:, 0], 1.0))) < 3.0  # along the turned pelvis, on the legs' right
+    flipped = pelvis_lateral(oval @ rot.T, np.zeros(3), up, -legs_right, H)
+    np.testing.assert_allclose(flipped, -got)  # the legs say which end is the right
+    round_section = g[(g[:, 0] / 8.0) ** 2 + (g[:, 1] / 8.0) ** 2 <= 1.0]
+    expected = np.array([1.0, 0.2, 0.0]) / np.linalg.norm([1.0, 0.2, 0.0])
+    np.testing.assert_allclose(pelvis_lateral(round_section, np.zeros(3), up, legs_right, H), expected)  # says nothing
+    np.testing.assert_allclose(pelvis_lateral(oval + 500.0, np.zeros(3), up, legs_right, H), expected)  # nothing there
+
+
 def test_a_shoulder_is_not_pulled_forward_by_its_arm_held_out_in_front():
     from hullpose.body.trunk import shoulders
 

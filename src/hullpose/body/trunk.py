@@ -33,6 +33,11 @@ SHOULDER_HALF_DEPTH = 0.08
 #: behind the midpoint (the hip's depth is about 0.2 H: the hull there, not a hand held before it).
 PELVIS_SLAB = 0.015
 PELVIS_HALF_DEPTH = 0.12
+#: The pelvis's cross-section for :func:`pelvis_lateral`: half-thickness and radius (fractions of stature),
+#: and how much longer than wide it must be to say which way the hips are turned.
+PELVIS_SECTION = 0.03
+PELVIS_SECTION_RADIUS = 0.12
+PELVIS_ELONGATION = 1.3
 
 
 @dataclass
@@ -177,6 +182,38 @@ def centre_front_to_back(sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray
     return mid + float(depth[near].mean()) * forward
 
 
+def pelvis_lateral(sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray, right: np.ndarray, H: float) -> np.ndarray:
+    """The person's right across the pelvis (unit, perpendicular to ``trunk_dir``): the long axis of the
+    hull's cross-section at the hips, turned to agree with ``right`` (the legs' facing), else ``right``
+    itself projected across the trunk (zero when ``right`` runs along the trunk).
+
+    The pelvis is wider than deep (bi-trochanteric breadth ~0.19 H, depth ~0.13 H), so its section says
+    which way the hips are turned, where the legs' facing does not: in a fighting stance or a kick the
+    knees and feet point 30-40 degrees off the hips. The section is a slab :data:`PELVIS_SECTION` H thick
+    either side of ``mid``, within :data:`PELVIS_SECTION_RADIUS` H of it (the hips' half-breadth and a
+    margin, leaving out most of a hand held by the hip); it says nothing when it is nearly round (long
+    axis less than :data:`PELVIS_ELONGATION` times the short one: a thigh raised into the slab).
+    """
+    across = right - (right @ trunk_dir) * trunk_dir
+    if np.linalg.norm(across) < 1e-9:
+        return across
+    across /= np.linalg.norm(across)
+    reach = PELVIS_SECTION_RADIUS * H
+    rel = points_in_box(sub, mid - reach - 1.0, mid + reach + 1.0) - mid
+    height = rel @ trunk_dir
+    flat = rel - height[:, None] * trunk_dir
+    flat = flat[(np.abs(height) < PELVIS_SECTION * H) & (np.linalg.norm(flat, axis=1) < reach)]
+    if len(flat) < 20:
+        return across
+    flat -= flat.mean(axis=0)
+    spread, axes = np.linalg.eigh(flat.T @ flat / len(flat))
+    if spread[2] < PELVIS_ELONGATION**2 * spread[1]:
+        return across
+    long_axis = axes[:, 2] - (axes[:, 2] @ trunk_dir) * trunk_dir
+    long_axis /= np.linalg.norm(long_axis)
+    return long_axis if long_axis @ across >= 0 else -long_axis
+
+
 def rigid_pelvis(est: Estimate, sub: np.ndarray, right: np.ndarray, H: float) -> None:
     """Hips from a rigid trunk and pelvis, in place.
 
@@ -197,7 +234,7 @@ def rigid_pelvis(est: Estimate, sub: np.ndarray, right: np.ndarray, H: float) ->
     shift = 0.5 * (shoulders_mid - TRUNK * H * axis / np.linalg.norm(axis) - hips_mid)
     mid = (lh + rh) / 2 + shift
     trunk_dir = axis / np.linalg.norm(axis)
-    lateral = -right - (-right @ trunk_dir) * trunk_dir
+    lateral = -pelvis_lateral(sub, mid, trunk_dir, right, H)
     if np.linalg.norm(lateral) > 1e-9:
         lateral *= HIP_HALF_SEPARATION * H / np.linalg.norm(lateral)
         mid = centre_front_to_back(sub, mid, trunk_dir, lateral, H)
