@@ -34,9 +34,11 @@ LIMBS: tuple[tuple[int, int, int], ...] = tuple(
 _CIRCLE = 48
 #: Neck, chest and pelvis: the trunk's axis, which no limb runs along.
 _TRUNK_AXIS = [INDEX["neck"], INDEX["chest"], INDEX["pelvis"]]
-#: Points on each candidate's circle in :func:`search_limb_ends`: all candidates are scored on a coarse
-#: circle, the :data:`_REFINED` best of them on the fine one (the middle joint is fitted finely after).
+#: Points on each candidate's circle in :func:`search_limb_ends`: :data:`_CANDIDATES` candidates are scored
+#: on a coarse circle, the :data:`_REFINED` best of them on the fine one (the middle joint is fitted
+#: finely after).
 _SEARCH_CIRCLE = 36
+_CANDIDATES = 32
 _COARSE_CIRCLE = 8
 _COARSE_ALONG = np.linspace(0.0, 1.0, 6)[1:-1, None, None]
 _REFINED = 4
@@ -178,9 +180,11 @@ def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, 
     near = tree.data[tree.query_ball_point(expected, np.sqrt(clip / pull))]
     if len(near) == 0:
         return None
-    # every other candidate on a coarse circle; then the few best and the candidates next to them on the fine one
+    # every other candidate (the nearest of them) on a coarse circle; then the few best and the candidates
+    # next to them on the fine one
     pulled = pull * np.sum((near - expected) ** 2, axis=1)
     sparse = np.arange(0, len(near), 2)
+    sparse = sparse[np.argsort(pulled[sparse])[:_CANDIDATES]]
     coarse, _ = _limb_offsets(tree, root, near[sparse], upper, lower, clip, _COARSE_CIRCLE, _COARSE_ALONG)
     seeds = near[sparse[np.argsort(coarse + pulled[sparse])[:_REFINED]]]
     few = np.flatnonzero(np.min(np.sum((near[:, None] - seeds[None]) ** 2, axis=2), axis=1) <= (_NEIGHBOURS * stature) ** 2)
