@@ -1,0 +1,38 @@
+"""Tracking on a whole shared capture (regression guard): the deep squat, whose per-frame method takes a hand
+by the knee for a foot for a stretch of frames (10 % of its frames over 100 mm per frame).
+
+Tracked, squat must stay within its target (MPJPE 25 mm, no frame over 100 mm, presence 100 %, constant
+bones); the README's tracking table has the measured numbers. Skipped without ../shared/data.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hullpose.evaluation import evaluate_arrays
+from hullpose.io.capture import open_capture
+from hullpose.io.keypoints import read_keypoints
+from hullpose.pipeline import Reconstructor
+from hullpose.tracking import track
+
+DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+
+pytestmark = pytest.mark.skipif(not (DATA / "squat").is_dir(), reason=f"shared data not found at {DATA}")
+
+
+def test_the_deep_squat_is_tracked_within_its_target():
+    cap = open_capture(DATA / "squat")
+    rec = Reconstructor(cap)
+    results = [rec.keypoints(f) for f in cap.frames]
+    per_frame = np.stack([r.keypoints for r in results])
+    tracked = track(cap.frames, per_frame, 24.0, medial=[r.medial for r in results]).keypoints
+    frames, gt, _ = read_keypoints(DATA / "squat" / "gt" / "keypoints3d.json")
+    gt = gt[[list(frames).index(f) for f in cap.frames]]
+    before, after = evaluate_arrays(per_frame, gt), evaluate_arrays(tracked, gt)
+    assert before.over_100 > 0.05  # the stretch the tracking must repair is there
+    assert after.mpjpe_mm <= 25.0, f"tracked MPJPE {after.mpjpe_mm:.1f} mm"
+    assert after.over_100 == 0 and after.presence == 1.0 and after.swapped == 0
+    assert after.bone_spread_mm < 2.0
