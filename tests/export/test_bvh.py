@@ -52,7 +52,7 @@ def test_round_trip_of_the_tracked_skeleton(tracked_result, walk_points):
     path = export_result(out, "bvh", out / "walk.bvh", say=notes.append)
     assert notes == []  # skeleton.json was used, nothing fitted
     positions, frame_time, count = bvh_world_positions(path)
-    assert count == len(motion.frames) and frame_time == pytest.approx(1 / FPS, abs=1e-8)
+    assert count == len(motion.frames) and 1 / frame_time == pytest.approx(FPS, rel=1e-12)  # the rate back, not 30.000003
     joints = joints_array(positions)
     assert np.abs(joints - motion.joint_positions()).max() < 1e-3
     assert np.linalg.norm(joint_keypoints(joints) - walk_points, axis=-1).max() < 1e-3  # keypoints3d.json

@@ -12,7 +12,8 @@ Conventions:
 - Channels: the root ``Xposition Yposition Zposition Zrotation Xrotation Yrotation``, every other joint
   ``Zrotation Xrotation Yrotation``, degrees. Read left to right, a joint's local rotation is
   ``Rz(z) @ Rx(x) @ Ry(y)``; a point's parent coordinates are ``offset + R @ child coordinates``.
-- Frame Time: the frame step over the capture's fps.
+- Frame Time: the frame step over the capture's fps, with every digit of the float (so that 1 / it gives
+  the fps back: Blender's importer sets the scene's rate from it).
 
 Axis legend: F frames, J = 20 joints.
 """
@@ -109,7 +110,7 @@ def bvh_text(motion: Motion, frame_time: float, units: str = "m", up: str = "+z"
     offsets = motion.skeleton.offsets @ axes.T * scale
     rows = motion_rows(motion, axes, scale)
     lines = hierarchy_lines(offsets)
-    lines += ["MOTION", f"Frames: {len(rows)}", f"Frame Time: {frame_time:.8f}"]
+    lines += ["MOTION", f"Frames: {len(rows)}", f"Frame Time: {float(frame_time)!r}"]  # every digit: 0.03333333 read back as 30.000003 fps
     lines += [" ".join(_number(float(v)) for v in row) for row in rows]
     return "\n".join(lines) + "\n"
 
