@@ -130,7 +130,6 @@ def search_limb_ends(
     """
     out = np.array(poses, float)
     moved = np.zeros(out.shape[:2], bool)
-    trees: dict[int, cKDTree] = {}
     usable = [f for f, pts in enumerate(medial) if pts is not None and len(pts) >= 2 and np.all(np.isfinite(out[f]))]
     for r, m, e in LIMBS:
         upper, lower = lengths[JOINT_INDEX[KEYPOINT_NAMES[m]]], lengths[JOINT_INDEX[KEYPOINT_NAMES[e]]]
@@ -144,10 +143,9 @@ def search_limb_ends(
                 anchored = prev in seen and (trusted[prev, e] or moved[prev, e])
                 if not anchored and f in failed_unanchored:
                     continue
-                if f not in trees:
-                    trees[f] = cKDTree(np.asarray(medial[f], float))
                 expected = out[prev if anchored else f, e]
-                found = _search_end(trees[f], out[f, r], out[f, e], expected, upper, lower, stature, tolerance, _other_bones(out[f], e))
+                tree = cKDTree(np.asarray(medial[f], float))  # ~50 us: not kept, a long run would hold one a frame
+                found = _search_end(tree, out[f, r], out[f, e], expected, upper, lower, stature, tolerance, _other_bones(out[f], e))
                 if found is not None:
                     out[f, e], out[f, m] = found
                     moved[f, [m, e]] = True
