@@ -39,8 +39,9 @@ SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 RINGS = (12, 8, 6, 4)
 
 
-def _per_frame(root: Path) -> tuple[list[int], np.ndarray, list, float, float | None, int]:
-    """Frames, per-frame keypoints (F, 18, 4), medial points, median pipeline ms per frame, fps and cameras."""
+def _per_frame(root: Path) -> tuple[list[int], np.ndarray, dict, float, float | None, int]:
+    """Frames, per-frame keypoints (F, 18, 4), the hull evidence tracking takes (``track``'s ``medial`` and
+    ``hulls``), median pipeline ms per frame, fps and cameras."""
     cap = open_capture(root)
     rec = Reconstructor(cap, PipelineOptions())
     rec.keypoints(cap.frames[0])  # warm-up: numba's caches are not part of a frame's time
@@ -48,7 +49,8 @@ def _per_frame(root: Path) -> tuple[list[int], np.ndarray, list, float, float | 
     kp = np.stack([r.keypoints if r.keypoints is not None else np.full((18, 4), np.nan) for r in results])
     kp[~np.isfinite(kp[..., 3]), 3] = 0
     ms = statistics.median(r.timings["total"] for r in results) * 1000
-    return cap.frames, kp, [r.medial for r in results], ms, known_fps(cap)[0], len(cap.cameras)
+    evidence = {"medial": [r.medial for r in results], "hulls": [r.hull for r in results]}
+    return cap.frames, kp, evidence, ms, known_fps(cap)[0], len(cap.cameras)
 
 
 def _row(name: str, how: str, ev: Evaluation) -> str:
@@ -86,12 +88,12 @@ def _report(captures: dict[str, Path], params: TrackingParams) -> int:
     """Run, track and evaluate each capture; print the tables."""
     rows, speed = [], []
     for name, root in captures.items():
-        frames, kp, medial, pipeline_ms, fps, cameras = _per_frame(root)
+        frames, kp, evidence, pipeline_ms, fps, cameras = _per_frame(root)
         gf, gk, _ = read_keypoints(root / "gt" / "keypoints3d.json")
         gi = {f: i for i, f in enumerate(gf)}
         gt = gk[[gi[f] for f in frames]]
         t0 = time.perf_counter()
-        tracked = track(frames, kp, fps, params, medial=medial)
+        tracked = track(frames, kp, fps, params, **evidence)
         track_ms = (time.perf_counter() - t0) * 1000 / len(frames)
         rows.append(_row(f"{name} ({cameras} cams)", "per frame", evaluate_arrays(kp, gt, frames=frames)))
         rows.append(_row("", "**tracked**", evaluate_arrays(tracked.keypoints, gt, frames=frames)))

@@ -28,6 +28,7 @@ from hullpose.skeleton.medial import medial_points
 from hullpose.skeleton.thinning import thin_listed
 from hullpose.io.capture import Capture, open_capture
 from hullpose.hull.carving import visual_hull
+from hullpose.hull.sketch import HullSketch, sketch_of
 from hullpose.errors import CaptureError, HullposeError, MissingFrameError, ResumeError
 from hullpose.io.keypoints import KEYPOINT_NAMES, write_keypoints
 from hullpose.io.runlog import (
@@ -119,6 +120,9 @@ class FrameResult:
     #: (M, 3) float32 points along the hull's medial axis (:func:`~hullpose.skeleton.medial.medial_points`),
     #: the hull evidence tracking fits the limbs to; None when the frame got no skeleton.
     medial: np.ndarray | None = None
+    #: The hull on a coarse grid (:func:`~hullpose.hull.sketch.sketch_of`), which tracking keeps the arms
+    #: inside; None when the frame got no hull.
+    hull: HullSketch | None = None
 
     def log_record(self) -> dict:
         return {
@@ -130,6 +134,7 @@ class FrameResult:
             "timings_ms": {k: round(v * 1000, 2) for k, v in self.timings.items()},
             "keypoints": keypoints_to_log(self.keypoints),
             "medial": points_to_log(self.medial),
+            "hull": None if self.hull is None else self.hull.to_log(),
         }
 
     @classmethod
@@ -144,6 +149,7 @@ class FrameResult:
             timings={k: v / 1000 for k, v in record.get("timings_ms", {}).items()},
             notes=list(record.get("notes", [])),
             medial=points_from_log(record.get("medial")),
+            hull=HullSketch.from_log(record.get("hull")),
         )
 
 
@@ -335,6 +341,7 @@ class Reconstructor:
             stage = "hull"
             t = time.perf_counter()
             hull = self.hull(sil.masks, sil.closed_px, sil.rects, sil.loose, sil.loose_rects)
+            res.hull = sketch_of(hull)
             res.timings["hull"] = time.perf_counter() - t
             res.notes += hull.meta.get("box_notes", [])
             stage = "thinning"
@@ -599,8 +606,8 @@ def _write_results(out_dir: Path, results: list[FrameResult], tracked: Tracked |
 def _track(results: list[FrameResult], capture: Capture, params: TrackingParams) -> tuple[Tracked | None, str]:
     """The tracked sequence of the per-frame results, or None and why not."""
     try:
-        medial = [r.medial for r in results]
-        return track_sequence([r.frame for r in results], _per_frame_keypoints(results), capture.fps, params, medial=medial), ""
+        medial, hulls = [r.medial for r in results], [r.hull for r in results]
+        return track_sequence([r.frame for r in results], _per_frame_keypoints(results), capture.fps, params, medial=medial, hulls=hulls), ""
     except TrackingError as exc:
         return None, f"not tracked, keypoints are per frame: {exc}"
     except Exception as exc:  # a fault in tracking must not lose the run: its frames stand as they are

@@ -26,9 +26,11 @@ from scipy.ndimage import binary_closing, find_objects, label
 
 from hullpose.body.kinematics import JOINT_NAMES, Skeleton, forward_kinematics, inverse_kinematics, joint_keypoints
 from hullpose.errors import HullposeError
+from hullpose.hull.sketch import HullSketch
 from hullpose.io.skeleton_file import Motion
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, apply_labels, consistent_labels
+from hullpose.tracking.hull_fit import elbows_inside_hull
 from hullpose.tracking.medial_fit import fit_to_medial_axis, search_limb_ends
 from hullpose.tracking.smoothing import penalty_for_cutoff, robust_smooth
 
@@ -127,13 +129,16 @@ def track(
     params: TrackingParams = TrackingParams(),
     *,
     medial: Sequence[np.ndarray | None] | None = None,
+    hulls: Sequence[HullSketch | None] | None = None,
 ) -> Tracked:
     """Track a sequence's per-frame keypoints (F, K, 4: x, y, z, confidence; confidence 0 = missing).
 
     ``frames`` increasing; frames between them that are absent are filled where tracked frames surround them.
     ``medial``: each frame's medial points (M, 3), the hull evidence: when given, the first track's elbows
     and knees are fitted to them (:mod:`.medial_fit`) and the sequence is tracked again with those as
-    evidence. Raises :class:`TrackingError` when some bone is never seen with both ends.
+    evidence; ``hulls``: each frame's :class:`~hullpose.hull.sketch.HullSketch`, which places the elbows
+    the medial axis leaves open inside the hull (:mod:`.hull_fit`). Raises :class:`TrackingError` when
+    some bone is never seen with both ends.
     """
     frames = [int(f) for f in frames]
     kp = np.asarray(keypoints, float)
@@ -141,8 +146,9 @@ def track(
         raise ValueError(f"keypoints must be (F={len(frames)}, 18, 4), got {kp.shape}")
     if not frames:
         raise TrackingError("no frames to track")
-    if medial is not None and len(medial) != len(frames):
-        raise ValueError(f"medial points for {len(medial)} frames, keypoints for {len(frames)}")
+    for name, per_frame in (("medial points", medial), ("hull sketches", hulls)):
+        if per_frame is not None and len(per_frame) != len(frames):
+            raise ValueError(f"{name} for {len(per_frame)} frames, keypoints for {len(frames)}")
     grid = _Timeline.of(frames)
     at = grid.index(frames)
     points, conf = _on_timeline(kp, at, grid.length)
@@ -150,11 +156,8 @@ def track(
         raise TrackingError(f"fewer than {MIN_FRAMES} frames with keypoints: nothing to track")
     relabelled = _relabel(points, conf, grid, params)
     fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
-    if medial is not None:
-        on_grid: list[np.ndarray | None] = [None] * grid.length
-        for i, pts in zip(at, medial):
-            on_grid[i] = pts
-        points, conf = _with_medial_evidence(fit, points, conf, on_grid)
+    if medial is not None or hulls is not None:
+        points, conf = _with_hull_evidence(fit, points, conf, _placed(medial, at, grid.length), _placed(hulls, at, grid.length))
         fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
     return fit.tracked(frames, at, grid, relabelled)
 
@@ -170,22 +173,33 @@ def _on_timeline(kp: np.ndarray, at: np.ndarray, length: int) -> tuple[np.ndarra
     return points, conf
 
 
-def _with_medial_evidence(fit: "_Fit", points: np.ndarray, conf: np.ndarray, medial: list) -> tuple[np.ndarray, np.ndarray]:
+def _placed(per_frame: Sequence | None, at: np.ndarray, length: int) -> list:
+    """Per-frame items (or None) on the timeline: None where a timeline frame has none."""
+    out: list = [None] * length
+    for i, item in zip(at, per_frame if per_frame is not None else []):
+        out[i] = item
+    return out
+
+
+def _with_hull_evidence(fit: "_Fit", points: np.ndarray, conf: np.ndarray, medial: list, hulls: list) -> tuple[np.ndarray, np.ndarray]:
     """The evidence with the first track's elbows and knees fitted to the medial axis in place of the
     per-frame ones, where the fit found them on it; where the track did not trust a hand or an ankle, that
-    limb's end searched for on the medial axis first."""
+    limb's end searched for on the medial axis first; and the elbows of arms still open placed inside
+    the hull."""
     poses = np.where(fit.posed[:, None, None], fit.keypoints[..., :3], np.nan)
     stature = stature_of(fit.lengths)
     searched, found = search_limb_ends(poses, fit.trusted, medial, fit.lengths, stature)
     fitted, moved = fit_to_medial_axis(searched, medial, fit.lengths, stature)
     new_conf = np.where(found, SEARCHED_CONFIDENCE, np.where(moved, np.maximum(conf, MEDIAL_CONFIDENCE), conf))
-    return np.where((moved | found)[..., None], fitted, points), new_conf
+    evidence = np.where((moved | found)[..., None], fitted, points)
+    evidence, inside = elbows_inside_hull(poses, evidence, new_conf, fit.trusted, moved | found, hulls, fit.lengths)
+    return evidence, np.where(inside, SEARCHED_CONFIDENCE, new_conf)
 
 
 #: Confidence of an elbow or knee fitted to the medial axis, as evidence for the second track.
 MEDIAL_CONFIDENCE = 0.9
-#: Confidence of a limb's end found by searching the medial axis (and of the middle joint found with it):
-#: the track chose it, not the per-frame method, so it counts for half.
+#: Confidence of a limb's end found by searching the medial axis (and of the middle joint found with it),
+#: and of an elbow placed inside the hull: the track chose it, not the per-frame method, so it counts for half.
 SEARCHED_CONFIDENCE = 0.5
 
 
