@@ -341,14 +341,15 @@ class Reconstructor:
             stage = "hull"
             t = time.perf_counter()
             hull = self.hull(sil.masks, sil.closed_px, sil.rects, sil.loose, sil.loose_rects)
-            res.hull = sketch_of(hull)
             res.timings["hull"] = time.perf_counter() - t
             res.notes += hull.meta.get("box_notes", [])
             stage = "thinning"
             t = time.perf_counter()
             skel = self.skeleton(hull)
+            listed = skel.meta["listed"]
+            res.medial = medial_points(listed.voxels, skel)  # what tracking keeps of the hull
+            res.hull = sketch_of(hull, listed=(listed.surface, listed.even))
             res.timings["thinning"] = time.perf_counter() - t
-            res.medial = medial_points(skel.meta["listed"].voxels, skel)
             stage = "registration"
             t = time.perf_counter()
             reg = register(skel, hull, up=self.capture.cameras.up_vector, listed=skel.meta.get("listed"))

@@ -53,3 +53,21 @@ def test_a_damaged_sketch_is_a_clear_error(damage):
     damage(record)
     with pytest.raises(ValueError, match="damaged hull sketch"):
         HullSketch.from_log(record)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_thinnings_lists_pool_to_the_same_cells_as_the_grid(seed):
+    from scipy.ndimage import binary_opening
+
+    from hullpose.skeleton.thinning import thin_listed
+
+    rng = np.random.default_rng(seed)
+    occ = binary_opening(rng.random((37, 29, 44)) < 0.55, iterations=1)  # ragged blobs, thin bits and holes
+    occ[5:25, 4:20, 10:35] = True  # and a solid block, whose inner cells hold no surface voxel
+    hull = Volume(occ, np.zeros(3), 0.01)
+    listed = thin_listed(occ)
+    full, fast = sketch_of(hull), sketch_of(hull, listed=(listed.surface, listed.even))
+    np.testing.assert_array_equal(fast.occupancy(), full.occupancy())
+    assert full.occupancy().any() and not full.occupancy().all()
+    for part in (listed.surface, listed.even):  # neither list alone is enough
+        assert not np.array_equal(sketch_of(hull, listed=(part,)).occupancy(), full.occupancy())

@@ -80,15 +80,27 @@ class HullSketch:
         return sketch
 
 
-def sketch_of(hull: Volume, cell: int = SKETCH_CELL) -> HullSketch:
-    """The hull pooled onto cubes of ``cell`` voxels (any voxel occupied: the cell is)."""
-    occ = np.asarray(hull.occupancy, bool)
-    shape = tuple(-(-n // cell) for n in occ.shape)
+def sketch_of(hull: Volume, cell: int = SKETCH_CELL, *, listed: tuple[np.ndarray, np.ndarray] | None = None) -> HullSketch:
+    """The hull pooled onto cubes of ``cell`` voxels (any voxel occupied: the cell is).
+
+    ``listed``: the hull's surface voxels (those with a background 6-neighbour) and its voxels whose three
+    indices are even, (N, 3) each, as the thinning lists them (:class:`~hullpose.skeleton.thinning.Thinned`);
+    they pool to the same cells, in a fraction of the time a scan of the grid takes. (A cell holding a hull
+    voxel v holds an even voxel e; walking from v to e along the axes stays in the cell, and either
+    reaches e inside the hull or leaves it from a surface voxel.)
+    """
+    shape = tuple(-(-n // cell) for n in hull.occupancy.shape)
     pooled = np.zeros(shape, bool)
-    for dx in range(cell):
-        for dy in range(cell):
-            for dz in range(cell):
-                part = occ[dx::cell, dy::cell, dz::cell]
-                pooled[: part.shape[0], : part.shape[1], : part.shape[2]] |= part
+    if listed is not None:
+        for voxels in listed:
+            idx = np.asarray(voxels, np.int64).reshape(-1, 3) // cell
+            pooled[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+    else:
+        occ = np.asarray(hull.occupancy, bool)
+        for dx in range(cell):
+            for dy in range(cell):
+                for dz in range(cell):
+                    part = occ[dx::cell, dy::cell, dz::cell]
+                    pooled[: part.shape[0], : part.shape[1], : part.shape[2]] |= part
     packed = zlib.compress(np.packbits(pooled.reshape(-1)).tobytes(), 6)
     return HullSketch(np.asarray(hull.origin, float).copy(), float(hull.voxel_size), cell, shape, packed)

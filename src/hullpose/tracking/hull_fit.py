@@ -6,9 +6,10 @@ per-frame method puts the elbow inside the chest while the hand, an end point, i
 track's shoulder, the per-frame hand and the two bone lengths, the elbow lies on a circle; usually a
 short arc of it keeps both bones inside the hull (in two of kick's first frames, one of 24 points: the
 one 5 cm from the truth). The middle of that arc (of the arcs, the one passing nearest the track's
-elbow) becomes the elbow's evidence, and the per-frame hand is kept. Where the whole circle is inside (an arm in front of the body) or none of it,
-the hull says nothing. Legs are left out: a folded thigh and calf merge into one blob of hull, in which
-many wrong knees lie (tried: the deep squat 2.7 mm worse).
+elbow) becomes the elbow's evidence, and the per-frame hand is kept. Where the whole circle is inside
+(an arm in front of the body) or none of it, the hull says nothing. Legs are left out: a folded thigh
+and calf merge into one blob of hull, in which many wrong knees lie (tried: the deep squat 2.7 mm
+worse).
 
 Axis legend: F frames, K = 18 keypoints, N points on the circle.
 """
