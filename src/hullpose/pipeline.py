@@ -352,7 +352,7 @@ class Reconstructor:
             res.timings["thinning"] = time.perf_counter() - t
             stage = "registration"
             t = time.perf_counter()
-            reg = register(skel, hull, up=self.capture.cameras.up_vector, listed=skel.meta.get("listed"))
+            reg = register(skel, hull, up=self.capture.cameras.up_vector, listed=listed)
             res.timings["registration"] = time.perf_counter() - t
             res.notes += reg.notes
             _registered(res, reg.keypoints, reg.reason)

@@ -23,7 +23,7 @@ import numpy as np
 from hullpose.body.kinematics import JOINT_INDEX
 from hullpose.hull.sketch import HullSketch
 from hullpose.io.keypoints import KEYPOINT_NAMES
-from hullpose.tracking.medial_fit import LIMBS, middle_joint_circle
+from hullpose.tracking.medial_fit import LIMBS, limb_samples, middle_joint_circle
 
 #: Shoulder, elbow, hand of each arm.
 ARMS = tuple(limb for limb in LIMBS if KEYPOINT_NAMES[limb[0]].endswith("shoulder"))
@@ -33,8 +33,7 @@ _ALONG = np.linspace(0.05, 0.95, 10)[:, None, None]
 
 def bones_inside(sketch: HullSketch, occupancy: np.ndarray, root: np.ndarray, middles: np.ndarray, end: np.ndarray) -> np.ndarray:
     """(N,) whether both bones root -> middle -> end lie inside the hull, for each of ``middles`` (N, 3)."""
-    samples = np.concatenate([root + _ALONG * (middles - root), middles + _ALONG * (end - middles)])  # (20, N, 3)
-    return sketch.contains(samples, occupancy).all(axis=0)
+    return sketch.contains(limb_samples(root, middles, end, _ALONG), occupancy).all(axis=0)  # samples (20, N, 3)
 
 
 def elbows_inside_hull(

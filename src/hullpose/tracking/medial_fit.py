@@ -51,28 +51,42 @@ _CLIP = 0.035
 _ALONG = np.linspace(0.0, 1.0, 8)[:, None, None]
 
 
-def middle_joint_circle(root: np.ndarray, end: np.ndarray, upper: float, lower: float, n: int = _CIRCLE) -> np.ndarray | None:
-    """(n, 3) the places a middle joint can take between ``root`` and ``end`` with bones ``upper`` and
-    ``lower`` long, or None when the two cannot meet (the limb would have to stretch or fold through)."""
-    d = end - root
-    dist = float(np.linalg.norm(d))
-    if dist < 1e-9 or dist >= upper + lower or dist <= abs(upper - lower):
-        return None
-    axis = d / dist
-    along = (upper**2 - lower**2 + dist**2) / (2 * dist)
-    radius = np.sqrt(max(upper**2 - along**2, 0.0))
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+def middle_joint_circles(root: np.ndarray, ends: np.ndarray, upper: float, lower: float, n: int = _CIRCLE) -> tuple[np.ndarray, np.ndarray]:
+    """For each of ``ends`` (C, 3): the (n, 3) places a middle joint can take between ``root`` and it with
+    bones ``upper`` and ``lower`` long, and (C,) whether the two can meet at all (not, where the limb would
+    have to stretch or fold through). Returns ((C', n, 3) circles of the ends that can, (C,) that mask)."""
+    d = np.asarray(ends, float).reshape(-1, 3) - root
+    dist = np.linalg.norm(d, axis=1)
+    ok = (dist > abs(upper - lower)) & (dist < upper + lower) & (dist > 1e-9)
+    axis = d[ok] / dist[ok, None]
+    centre = (upper**2 - lower**2 + dist[ok] ** 2) / (2 * dist[ok])  # the circle's centre, from the root along the axis
+    radius = np.sqrt(np.maximum(upper**2 - centre**2, 0.0))
+    helper = np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     p = np.cross(axis, helper)
-    p /= np.linalg.norm(p)
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
     q = np.cross(axis, p)
-    angle = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
-    return root + along * axis + radius * (np.cos(angle)[:, None] * p + np.sin(angle)[:, None] * q)
+    angle = np.linspace(0.0, 2 * np.pi, n, endpoint=False)[None, :, None]
+    circles = (root + centre[:, None] * axis)[:, None] + radius[:, None, None] * (np.cos(angle) * p[:, None] + np.sin(angle) * q[:, None])
+    return circles, ok
+
+
+def middle_joint_circle(root: np.ndarray, end: np.ndarray, upper: float, lower: float, n: int = _CIRCLE) -> np.ndarray | None:
+    """(n, 3) the places a middle joint can take between ``root`` and ``end`` (:func:`middle_joint_circles`),
+    or None when the two bones cannot meet."""
+    circles, ok = middle_joint_circles(root, np.asarray(end)[None], upper, lower, n)
+    return circles[0] if ok[0] else None
+
+
+def limb_samples(root: np.ndarray, middle: np.ndarray, end: np.ndarray, along: np.ndarray = _ALONG) -> np.ndarray:
+    """Points at fractions ``along`` of the bones root -> middle and middle -> end, stacked on the first axis
+    (``along`` shaped to broadcast against the middles: (S, 1, 1) for (N, 3) middles)."""
+    return np.concatenate([root + along * (middle - root), middle + along * (end - middle)])
 
 
 def _best_on_circle(tree: cKDTree, root, middle, end, circle: np.ndarray, clip: float, pull: float) -> tuple[np.ndarray, float]:
     """The circle point whose bones lie closest to the medial axis (pulled towards ``middle``), and their
     mean clipped distance from it."""
-    samples = np.concatenate([root + _ALONG * (circle - root), circle + _ALONG * (end - circle)])  # (16, N, 3)
+    samples = limb_samples(root, circle, end)  # (16, N, 3)
     dist, _ = tree.query(samples.reshape(-1, 3))
     off = np.minimum(dist.reshape(samples.shape[:2]), clip).mean(axis=0)
     best = int(np.argmin(off + pull * np.sum((circle - middle) ** 2, axis=1)))
@@ -85,23 +99,11 @@ def _limb_offsets(
     """For each of ``ends`` (C, 3): the mean clipped distance from the medial axis of the best of ``n``
     limbs from ``root`` to it (bones ``upper`` and ``lower`` long, sampled at fractions ``along``; inf
     where they cannot reach), and that limb's middle joint (C, 3)."""
-    d = ends - root
-    dist = np.linalg.norm(d, axis=1)
-    ok = (dist > abs(upper - lower)) & (dist < upper + lower) & (dist > 1e-9)
     off, middle = np.full(len(ends), np.inf), np.full(ends.shape, np.nan)
+    circles, ok = middle_joint_circles(root, ends, upper, lower, n)  # (C', n, 3)
     if not ok.any():
         return off, middle
-    axis = d[ok] / dist[ok, None]
-    centre = (upper**2 - lower**2 + dist[ok] ** 2) / (2 * dist[ok])  # the circle's centre, from the root along the axis
-    radius = np.sqrt(np.maximum(upper**2 - centre**2, 0.0))
-    helper = np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    p = np.cross(axis, helper)
-    p /= np.linalg.norm(p, axis=1, keepdims=True)
-    q = np.cross(axis, p)
-    angle = np.linspace(0.0, 2 * np.pi, n, endpoint=False)[None, :, None]
-    circles = (root + centre[:, None] * axis)[:, None] + radius[:, None, None] * (np.cos(angle) * p[:, None] + np.sin(angle) * q[:, None])  # (C, n, 3)
-    t = along[:, :, :, None]  # (S, 1, 1, 1)
-    samples = np.concatenate([root + t * (circles - root), circles + t * (ends[ok][:, None] - circles)])  # (2S, C, n, 3)
+    samples = limb_samples(root, circles, ends[ok][:, None], along[:, :, :, None])  # (2S, C', n, 3)
     dist_axis, _ = tree.query(samples.reshape(-1, 3), distance_upper_bound=clip)  # inf beyond: clipped
     cost = np.minimum(dist_axis.reshape(samples.shape[:3]), clip).mean(axis=0)  # (C, n)
     best = np.argmin(cost, axis=1)
@@ -156,12 +158,7 @@ def search_limb_ends(
 
 def _other_bones(pose: np.ndarray, end: int) -> np.ndarray:
     """Points along the bones of a pose's limbs other than the one ending at keypoint ``end``, and along its trunk."""
-    return np.concatenate([_bone_samples(*pose[[a, b, c]]) for a, b, c in LIMBS if c != end] + [_bone_samples(*pose[_TRUNK_AXIS])])
-
-
-def _bone_samples(root: np.ndarray, middle: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """(16, 3) points along a limb's two bones."""
-    return np.concatenate([root + _ALONG[:, 0] * (middle - root), middle + _ALONG[:, 0] * (end - middle)])
+    return np.concatenate([limb_samples(*pose[[a, b, c]], _ALONG[:, 0]) for a, b, c in LIMBS if c != end] + [limb_samples(*pose[_TRUNK_AXIS], _ALONG[:, 0])])
 
 
 def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, stature: float, tolerance: float, others: np.ndarray):
@@ -189,7 +186,7 @@ def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, 
     off, middle = _limb_offsets(tree, root, near[few], upper, lower, clip, _SEARCH_CIRCLE)
     other_tree = cKDTree(others)
     for i in np.flatnonzero(np.isfinite(off)):
-        if other_tree.query(_bone_samples(root, middle[i], near[few[i]]))[0].mean() < _APART * stature:
+        if other_tree.query(limb_samples(root, middle[i], near[few[i]], _ALONG[:, 0]))[0].mean() < _APART * stature:
             off[i] = np.inf
     best = int(np.argmin(off + pulled[few]))
     if off[best] <= tolerance * stature and off[best] < own[0]:
