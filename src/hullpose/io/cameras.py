@@ -122,11 +122,13 @@ class Camera:
     def project(self, points: np.ndarray) -> np.ndarray:
         """Project world points (N, 3) to pixels (N, 2) with lens distortion (OpenCV's model).
 
-        Points behind the camera (z <= 0) give NaN.
+        Points behind the camera (z <= 0) give NaN, and so does the camera's centre itself, whose depth
+        comes out of ``R X + t`` as rounding error of either sign.
         """
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         xc = self.to_camera(pts)
         z = xc[:, 2]
+        rounding = 1e-12 * (1.0 + np.abs(pts).max(axis=1, initial=0.0) + np.abs(self.t).max())
         with np.errstate(divide="ignore", invalid="ignore"):
             x = xc[:, 0] / z
             y = xc[:, 1] / z
@@ -134,7 +136,7 @@ class Camera:
         u = self.K[0, 0] * xd + self.K[0, 1] * yd + self.K[0, 2]
         v = self.K[1, 1] * yd + self.K[1, 2]
         uv = np.stack([u, v], axis=1)
-        uv[z <= 0] = np.nan
+        uv[z <= rounding] = np.nan
         return uv
 
     def undistort_pixels(self, pixels: np.ndarray) -> np.ndarray:
