@@ -122,6 +122,27 @@ def test_hips_turn_with_the_pelvis_section_not_with_the_legs():
     np.testing.assert_allclose(pelvis_lateral(oval + 500.0, np.zeros(3), up, legs_right, H), expected)  # nothing there
 
 
+def test_shoulders_turn_with_the_shoulder_girdle_not_with_the_legs():
+    """A chest turned 40 degrees from the legs' facing, with an arm held forward before it: the shoulder
+    line follows the chest, and the legs only say which end is the right."""
+    from hullpose.body.trunk import shoulder_lateral
+
+    H = 100.0
+    g = np.stack(np.meshgrid(np.arange(-16, 17), np.arange(-16, 17), np.arange(70, 86), indexing="ij"), -1).reshape(-1, 3).astype(float)
+    girdle = g[(g[:, 0] / 14.0) ** 2 + (g[:, 1] / 5.0) ** 2 <= 1.0]  # 28 wide, 10 deep, from z 70 to 85
+    arm = np.stack(np.meshgrid(np.arange(-3, 4), np.arange(6, 40), np.arange(78, 82), indexing="ij"), -1).reshape(-1, 3).astype(float)
+    turn = np.radians(40.0)
+    rot = np.array([[np.cos(turn), -np.sin(turn), 0], [np.sin(turn), np.cos(turn), 0], [0, 0, 1]])
+    neck, pelvis, legs_right = np.array([0.0, 0, 85]), np.array([0.0, 0, 50]), np.array([1.0, 0.0, 0.0])
+    got = shoulder_lateral(np.concatenate([girdle, arm]) @ rot.T, neck, pelvis, legs_right, H)
+    assert got[2] == pytest.approx(0.0, abs=1e-9) and np.linalg.norm(got) == pytest.approx(1.0)
+    assert np.degrees(np.arccos(min(got @ rot[:, 0], 1.0))) < 3.0
+    np.testing.assert_allclose(shoulder_lateral(girdle @ rot.T, neck, pelvis, -legs_right, H), -got, atol=1e-9)
+    round_chest = g[(g[:, 0] / 7.0) ** 2 + (g[:, 1] / 7.0) ** 2 <= 1.0]
+    np.testing.assert_allclose(shoulder_lateral(round_chest, neck, pelvis, legs_right, H), legs_right)  # says nothing
+    np.testing.assert_array_equal(shoulder_lateral(girdle, neck, neck, legs_right, H), np.zeros(3))  # no trunk
+
+
 def test_a_shoulder_is_not_pulled_forward_by_its_arm_held_out_in_front():
     from hullpose.body.trunk import shoulders
 

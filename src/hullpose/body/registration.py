@@ -30,7 +30,7 @@ from hullpose.body.head import extremities, find_head, rough_stature
 from hullpose.body.limbs import arm_joints, folded_knee, leg_joints
 from hullpose.body.proportions import ANKLE_HEIGHT, FOOT_LENGTH, OWNER_REACH, SHANK, THIGH, UPPER_ARM
 from hullpose.body.sides import ARM_JOINTS, LEG_JOINTS, assign_sides, facing, left_then_right
-from hullpose.body.trunk import Trunk, find_neck, head_centre, midpoints, rigid_pelvis, shoulders, trace_trunk
+from hullpose.body.trunk import Trunk, find_neck, head_centre, midpoints, rigid_pelvis, shoulder_lateral, shoulders, trace_trunk
 from hullpose.hull.volume import Volume
 from hullpose.io.keypoints import KEYPOINT_NAMES
 from hullpose.skeleton.graph import SkeletonGraph, build_graph
@@ -164,8 +164,10 @@ def _label(ev: Evidence, est: Estimate, head, feet: list, hands: list, pelvis) -
 
 
 def _place_shoulders(est: Estimate, sub: np.ndarray, trunk: Trunk, right: np.ndarray, H: float, confidence: float) -> None:
-    """Shoulders from the torso's cross-section (see :func:`~hullpose.body.trunk.shoulders`), when it has one."""
-    found = shoulders(sub, est["neck"], trunk.pelvis, right, H)
+    """Shoulders from the torso's cross-section (see :func:`~hullpose.body.trunk.shoulders`), when it has one,
+    across the shoulder girdle's own direction (:func:`~hullpose.body.trunk.shoulder_lateral`)."""
+    across = shoulder_lateral(sub, est["neck"], trunk.pelvis, right, H)
+    found = shoulders(sub, est["neck"], trunk.pelvis, across, H)
     if found is not None:
         for side, p in zip(("left", "right"), found):
             est.set(f"{side}_shoulder", p, 0.7 * confidence)

@@ -33,11 +33,16 @@ SHOULDER_HALF_DEPTH = 0.08
 #: behind the midpoint (the hip's depth is about 0.2 H: the hull there, not a hand held before it).
 PELVIS_SLAB = 0.015
 PELVIS_HALF_DEPTH = 0.12
-#: The pelvis's cross-section for :func:`pelvis_lateral`: half-thickness and radius (fractions of stature),
-#: and how much longer than wide it must be to say which way the hips are turned.
+#: The pelvis's cross-section for :func:`pelvis_lateral`: half-thickness and radius (fractions of stature).
 PELVIS_SECTION = 0.03
 PELVIS_SECTION_RADIUS = 0.12
-PELVIS_ELONGATION = 1.3
+#: The shoulder girdle's cross-section for :func:`shoulder_lateral`: its height below the neck's middle
+#: (the acromions, 0.818 H, against the neck's ~0.875 H), half-thickness and radius (fractions of stature).
+SHOULDER_SECTION_DROP = 0.055
+SHOULDER_SECTION = 0.02
+SHOULDER_SECTION_RADIUS = 0.08
+#: How much longer than wide a section must be to say which way the trunk is turned there.
+SECTION_ELONGATION = 1.3
 
 
 @dataclass
@@ -182,36 +187,71 @@ def centre_front_to_back(sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray
     return mid + float(depth[near].mean()) * forward
 
 
+def section_long_axis(sub: np.ndarray, centre: np.ndarray, axis: np.ndarray, half_thickness: float, radius: float, elongation: float) -> np.ndarray | None:
+    """The long axis (unit, across ``axis``) of the hull's cross-section through ``centre``: the points of
+    ``sub`` within ``half_thickness`` of the plane across the unit ``axis`` and within ``radius`` of
+    ``centre`` in it. None when the section is nearly round (its long axis less than ``elongation`` times
+    its short one) or nearly empty: it says nothing about which way the body is turned."""
+    rel = points_in_box(sub, centre - radius - 1.0, centre + radius + 1.0) - centre
+    height = rel @ axis
+    flat = rel - height[:, None] * axis
+    flat = flat[(np.abs(height) < half_thickness) & (np.linalg.norm(flat, axis=1) < radius)]
+    if len(flat) < 20:
+        return None
+    flat -= flat.mean(axis=0)
+    spread, axes = np.linalg.eigh(flat.T @ flat / len(flat))
+    if spread[2] < elongation**2 * spread[1]:
+        return None
+    long_axis = axes[:, 2] - (axes[:, 2] @ axis) * axis
+    return long_axis / np.linalg.norm(long_axis)
+
+
+def lateral_from_section(sub: np.ndarray, centre: np.ndarray, trunk_dir: np.ndarray, right: np.ndarray, half_thickness: float, radius: float) -> np.ndarray:
+    """The person's right (unit, across the unit ``trunk_dir``) at ``centre``: the long axis of the hull's
+    section there (:func:`section_long_axis`, which says nothing when it is nearly round), turned to agree
+    with ``right`` (the legs' facing); else ``right`` itself projected across the trunk (zero when it runs
+    along the trunk)."""
+    across = right - (right @ trunk_dir) * trunk_dir
+    if np.linalg.norm(across) < 1e-9:
+        return across
+    across /= np.linalg.norm(across)
+    long_axis = section_long_axis(sub, centre, trunk_dir, half_thickness, radius, SECTION_ELONGATION)
+    if long_axis is None:
+        return across
+    return long_axis if long_axis @ across >= 0 else -long_axis
+
+
 def pelvis_lateral(sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray, right: np.ndarray, H: float) -> np.ndarray:
-    """The person's right across the pelvis (unit, perpendicular to ``trunk_dir``): the long axis of the
-    hull's cross-section at the hips, turned to agree with ``right`` (the legs' facing), else ``right``
-    itself projected across the trunk (zero when ``right`` runs along the trunk).
+    """The person's right across the pelvis (see :func:`lateral_from_section`): the long axis of the hull's
+    cross-section at the hips, whose sign the legs' facing ``right`` gives.
 
     The pelvis is wider than deep (bi-trochanteric breadth ~0.19 H, depth ~0.13 H), so its section says
     which way the hips are turned, where the legs' facing does not: in a fighting stance or a kick the
     knees and feet point 30-40 degrees off the hips. The section is a slab :data:`PELVIS_SECTION` H thick
     either side of ``mid``, within :data:`PELVIS_SECTION_RADIUS` H of it (the hips' half-breadth and a
-    margin, leaving out most of a hand held by the hip); it says nothing when it is nearly round (long
-    axis less than :data:`PELVIS_ELONGATION` times the short one: a thigh raised into the slab).
+    margin, leaving out most of a hand held by the hip); a nearly round one (a thigh raised into the
+    slab) says nothing.
     """
-    across = right - (right @ trunk_dir) * trunk_dir
-    if np.linalg.norm(across) < 1e-9:
-        return across
-    across /= np.linalg.norm(across)
-    reach = PELVIS_SECTION_RADIUS * H
-    rel = points_in_box(sub, mid - reach - 1.0, mid + reach + 1.0) - mid
-    height = rel @ trunk_dir
-    flat = rel - height[:, None] * trunk_dir
-    flat = flat[(np.abs(height) < PELVIS_SECTION * H) & (np.linalg.norm(flat, axis=1) < reach)]
-    if len(flat) < 20:
-        return across
-    flat -= flat.mean(axis=0)
-    spread, axes = np.linalg.eigh(flat.T @ flat / len(flat))
-    if spread[2] < PELVIS_ELONGATION**2 * spread[1]:
-        return across
-    long_axis = axes[:, 2] - (axes[:, 2] @ trunk_dir) * trunk_dir
-    long_axis /= np.linalg.norm(long_axis)
-    return long_axis if long_axis @ across >= 0 else -long_axis
+    return lateral_from_section(sub, mid, trunk_dir, right, PELVIS_SECTION * H, PELVIS_SECTION_RADIUS * H)
+
+
+def shoulder_lateral(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.ndarray, H: float) -> np.ndarray:
+    """The person's right across the shoulders (see :func:`lateral_from_section`): the long axis of the
+    hull's cross-section through the shoulder girdle, whose sign the legs' facing ``right`` gives; zero
+    when the neck and pelvis coincide.
+
+    The shoulder girdle is the trunk's widest and flattest part (biacromial breadth ~0.26 H, chest depth
+    ~0.13 H), and the shoulders turn against the hips (a fighting stance, a throw, a dance's twist: up to
+    60 degrees off the legs' facing on the shared kick). The section is a slab at the acromions' height,
+    :data:`SHOULDER_SECTION_DROP` H below the neck's middle, within :data:`SHOULDER_SECTION_RADIUS` H of
+    the trunk's axis: inside the girdle, so arms hanging by it or held before the chest stay out.
+    """
+    trunk_dir = neck - pelvis
+    if np.linalg.norm(trunk_dir) < 1e-9:
+        return np.zeros(3)
+    trunk_dir = trunk_dir / np.linalg.norm(trunk_dir)
+    centre = neck - SHOULDER_SECTION_DROP * H * trunk_dir
+    return lateral_from_section(sub, centre, trunk_dir, right, SHOULDER_SECTION * H, SHOULDER_SECTION_RADIUS * H)
 
 
 def rigid_pelvis(est: Estimate, sub: np.ndarray, right: np.ndarray, H: float) -> None:
