@@ -37,6 +37,7 @@ def _scene():
     """One frame: the track with the right elbow in the chest (the hand right), and its per-frame evidence."""
     poses = np.zeros((1, 18, 3))
     poses[0, :, :] = [0.3, 0.3, 1.0]  # every other keypoint well away from the arm
+    poses[0, INDEX["pelvis"]], poses[0, INDEX["neck"]] = [0.0, 0.0, 1.0], [0.0, 0.0, 1.5]  # the trunk's axis
     poses[0, INDEX["right_shoulder"]], poses[0, INDEX["right_hand"]] = SHOULDER, HAND
     poses[0, INDEX["right_elbow"]] = [-0.05, 0.0, 1.3]  # inside the chest
     trusted = np.ones((1, 18), bool)
@@ -53,6 +54,18 @@ def test_an_elbow_in_the_chest_comes_back_into_the_arm():
     assert np.linalg.norm(out[0, elbow] - ELBOW) < 0.04
     others = [k for k in range(18) if k != elbow]
     np.testing.assert_array_equal(out[0, others], points[0, others])
+
+
+def test_an_arm_against_the_torso_is_placed_outside_it():
+    """The torso is hull too, so the circle's inside part reaches into the chest: the elbow is the point
+    of it farthest from the trunk's axis, on the arm."""
+    body = _capsules([(np.array([0.0, 0, 1.0]), np.array([0.0, 0, 1.5])), (SHOULDER, ELBOW), (ELBOW, HAND)], 0.04)
+    torso = _capsules([(np.array([0.0, 0, 1.0]), np.array([0.0, 0, 1.45]))], 0.13)
+    hull = Volume(body.occupancy | torso.occupancy, ORIGIN, VOXEL)
+    poses, points, conf, trusted, settled = _scene()
+    out, placed = elbows_inside_hull(poses, points, conf, trusted, settled, [sketch_of(hull)], _lengths())
+    assert placed[0, INDEX["right_elbow"]]
+    assert np.linalg.norm(out[0, INDEX["right_elbow"]] - ELBOW) < 0.05
 
 
 def test_the_hull_says_nothing_when_the_whole_circle_or_none_of_it_is_inside():

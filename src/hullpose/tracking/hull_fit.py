@@ -3,13 +3,13 @@
 The hull holds the body, so an arm's two bones lie wholly inside it. Where an upper arm hangs against the
 torso the hull's skeleton has no arm at all (the torso's medial axis runs 15-20 cm from it), and the
 per-frame method puts the elbow inside the chest while the hand, an end point, is right. Given the
-track's shoulder, the per-frame hand and the two bone lengths, the elbow lies on a circle; usually a
-short arc of it keeps both bones inside the hull (in two of kick's first frames, one of 24 points: the
-one 5 cm from the truth). The middle of that arc (of the arcs, the one passing nearest the track's
-elbow) becomes the elbow's evidence, and the per-frame hand is kept. Where the whole circle is inside
-(an arm in front of the body) or none of it, the hull says nothing. Legs are left out: a folded thigh
-and calf merge into one blob of hull, in which many wrong knees lie (tried: the deep squat 2.7 mm
-worse).
+track's shoulder, the per-frame hand and the two bone lengths, the elbow lies on a circle; part of it
+keeps both bones inside the hull, but that part reaches into the chest too (the torso is hull as
+well). An arm does not pass through the torso, so of the circle's points whose bones lie inside the
+hull the one farthest from the trunk's axis (the track's pelvis to neck) becomes the elbow's evidence,
+and the per-frame hand is kept. Where the whole circle is inside (an arm in front of the body) or none
+of it, the hull says nothing. Legs are left out: a folded thigh and calf merge into one blob of hull,
+in which many wrong knees lie (tried: the deep squat 2.7 mm worse).
 
 Axis legend: F frames, K = 18 keypoints, N points on the circle.
 """
@@ -22,7 +22,7 @@ import numpy as np
 
 from hullpose.body.kinematics import JOINT_INDEX
 from hullpose.hull.sketch import HullSketch
-from hullpose.io.keypoints import KEYPOINT_NAMES
+from hullpose.io.keypoints import INDEX, KEYPOINT_NAMES
 from hullpose.tracking.medial_fit import LIMBS, limb_samples, middle_joint_circle
 
 #: Shoulder, elbow, hand of each arm.
@@ -70,27 +70,17 @@ def elbows_inside_hull(
             occupancy = sketch.occupancy() if occupancy is None else occupancy
             inside = bones_inside(sketch, occupancy, poses[f, shoulder], circle, points[f, hand])
             if inside.any() and not inside.all():
-                out[f, elbow] = arc_middle(circle, inside, poses[f, elbow])
+                out[f, elbow] = farthest_from_trunk(circle[inside], poses[f, INDEX["pelvis"]], poses[f, INDEX["neck"]])
                 placed[f, elbow] = True
     return out, placed
 
 
-def arc_middle(circle: np.ndarray, inside: np.ndarray, near: np.ndarray) -> np.ndarray:
-    """The middle of the run of ``inside`` points of ``circle`` (N, 3, evenly spaced; runs wrap around)
-    that passes nearest ``near``, on the circle: an arm's hull holds an arc centred on its elbow."""
-    n = len(circle)
-    start = int(np.argmin(inside))  # an outside point: runs do not wrap from here
-    order = (start + np.arange(n)) % n
-    runs, run = [], []
-    for i in order:
-        if inside[i]:
-            run.append(i)
-        elif run:
-            runs, run = runs + [run], []
-    runs += [run] if run else []
-    best = min(runs, key=lambda r: float(np.min(np.sum((circle[r] - near) ** 2, axis=1))))
-    centre = circle.mean(axis=0)
-    middle = circle[best].mean(axis=0) - centre
-    if np.linalg.norm(middle) < 1e-12:  # a half circle or more: its mean is the centre
-        return circle[best[len(best) // 2]]
-    return centre + np.linalg.norm(circle[0] - centre) * middle / np.linalg.norm(middle)
+def farthest_from_trunk(points: np.ndarray, pelvis: np.ndarray, neck: np.ndarray) -> np.ndarray:
+    """Of ``points`` (N, 3), the one farthest from the trunk's axis, the line through ``pelvis`` and
+    ``neck`` (from ``pelvis`` itself when the two coincide)."""
+    rel = points - pelvis
+    axis = neck - pelvis
+    if np.linalg.norm(axis) > 1e-12:
+        axis = axis / np.linalg.norm(axis)
+        rel = rel - (rel @ axis)[:, None] * axis
+    return points[int(np.argmax(np.linalg.norm(rel, axis=1)))]
