@@ -13,7 +13,7 @@ from hullpose.body.kinematics import BONE_JOINTS, JOINT_NAMES, bone_lengths_of
 from hullpose.io.keypoints import INDEX, MIRROR
 from hullpose.synthetic import motion_pose, pose_keypoints
 from hullpose.tracking import TrackingError, TrackingParams, track
-from hullpose.tracking.bones import hold_to_lengths, sequence_lengths
+from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths
 from hullpose.tracking.labels import LABELLINGS
 from hullpose.tracking.smoothing import penalty_for_cutoff, whittaker
 
@@ -177,6 +177,21 @@ def test_holding_to_lengths_moves_the_weak_end():
     moved_hand = np.linalg.norm(held[:, hand] - pose[:, hand], axis=1)
     moved_elbow = np.linalg.norm(held[:, elbow] - pose[:, elbow], axis=1)
     assert np.all(moved_elbow > 3 * moved_hand)
+
+
+def test_a_bone_of_the_wrong_length_makes_both_its_ends_suspect_but_not_the_trunk():
+    truth = _walk(3)
+    lengths = sequence_lengths(truth)
+    pose = truth.copy()
+    pose[0, INDEX["right_elbow"]] += [0.0, 0.0, 0.15]  # an elbow drawn up into the chest: both arm bones wrong
+    pose[1, INDEX["left_hand"]] += [0.0, 0.0, 0.15]  # a hand off its forearm
+    pose[2, INDEX["left_shoulder"]] += [0.0, 0.0, 0.15]  # a shoulder off the chest
+    out = length_outliers(pose, lengths, 0.05)
+    suspect = [{k for k in range(18) if out[f, k]} for f in range(3)]
+    assert suspect[0] == {INDEX["right_shoulder"], INDEX["right_elbow"], INDEX["right_hand"]}
+    assert suspect[1] == {INDEX["left_elbow"], INDEX["left_hand"]}  # which end is wrong, a bone cannot say
+    assert suspect[2] == {INDEX["left_shoulder"], INDEX["left_elbow"], INDEX["left_hand"]}  # the chest is not blamed for a limb
+    assert not length_outliers(truth, lengths, 0.05).any()
 
 
 @pytest.mark.parametrize("n", [3, 4, 5, 9])

@@ -52,15 +52,23 @@ def stature_of(lengths: np.ndarray) -> float:
 
 
 def length_outliers(points: np.ndarray, lengths: np.ndarray, tolerance: float) -> np.ndarray:
-    """(F, K) True for a keypoint whose bone from its parent is off the sequence's length by more than
-    ``tolerance`` (keypoint units), and for every keypoint further down the same limb: a wrongly placed
-    elbow makes the hand after it suspect too (on a squat's hands resting on the knees, both are wrong)."""
+    """(F, K) True for both ends of a bone that is off the sequence's length by more than ``tolerance``
+    (keypoint units), but not for a trunk keypoint, and for every keypoint further down the same limb.
+
+    A bone of the wrong length says that one of its ends is wrong, not which: an elbow the per-frame
+    method put inside the chest makes a right hand's forearm too short (on kick's guard the hand had
+    been blamed, and a wrong hand that happened to fit the wrong elbow followed instead), and a wrongly
+    placed elbow makes the hand after it suspect too (on a squat's hands resting on the knees, both are
+    wrong). The trunk is not blamed for a limb.
+    """
     out = np.zeros(points.shape[:2], bool)
     for j in BONE_JOINTS:  # parents first, so a suspect joint passes it on down its limb
         a, b = bone_start(j), KEYPOINT_OF_JOINT[j]
         d = np.linalg.norm(points[:, b] - points[:, a], axis=1)
-        out[:, b] |= np.abs(d - lengths[j]) > tolerance
+        wrong = np.abs(d - lengths[j]) > tolerance
+        out[:, b] |= wrong
         if a not in _TRUNK:
+            out[:, a] |= wrong
             out[:, b] |= out[:, a]
     return out
 
