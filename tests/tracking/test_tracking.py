@@ -179,7 +179,7 @@ def test_holding_to_lengths_moves_the_weak_end():
     assert np.all(moved_elbow > 3 * moved_hand)
 
 
-def test_a_bone_of_the_wrong_length_makes_both_its_ends_suspect_but_not_the_trunk():
+def test_a_bone_of_the_wrong_length_makes_both_its_ends_suspect_but_not_the_trunk_or_a_limb_root():
     truth = _walk(3)
     lengths = sequence_lengths(truth)
     pose = truth.copy()
@@ -188,7 +188,7 @@ def test_a_bone_of_the_wrong_length_makes_both_its_ends_suspect_but_not_the_trun
     pose[2, INDEX["left_shoulder"]] += [0.0, 0.0, 0.15]  # a shoulder off the chest
     out = length_outliers(pose, lengths, 0.05)
     suspect = [{k for k in range(18) if out[f, k]} for f in range(3)]
-    assert suspect[0] == {INDEX["right_shoulder"], INDEX["right_elbow"], INDEX["right_hand"]}
+    assert suspect[0] == {INDEX["right_elbow"], INDEX["right_hand"]}  # the shoulder comes from the trunk's section
     assert suspect[1] == {INDEX["left_elbow"], INDEX["left_hand"]}  # which end is wrong, a bone cannot say
     assert suspect[2] == {INDEX["left_shoulder"], INDEX["left_elbow"], INDEX["left_hand"]}  # the chest is not blamed for a limb
     assert not length_outliers(truth, lengths, 0.05).any()

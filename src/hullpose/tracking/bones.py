@@ -19,6 +19,9 @@ from hullpose.io.keypoints import INDEX
 
 #: Keypoints of the trunk: a suspect one does not make the limbs hanging from it suspect.
 _TRUNK = frozenset(INDEX[n] for n in ("head", "neck", "chest", "pelvis"))
+#: Where the limbs hang from the trunk: placed from the trunk's own cues (its cross-sections, a rigid
+#: pelvis), so a limb's wrong bone says nothing about them.
+_LIMB_ROOTS = frozenset(INDEX[f"{side}_{part}"] for side in ("left", "right") for part in ("shoulder", "hip"))
 
 
 def _bone_samples(points: np.ndarray, j: int) -> np.ndarray:
@@ -53,13 +56,14 @@ def stature_of(lengths: np.ndarray) -> float:
 
 def length_outliers(points: np.ndarray, lengths: np.ndarray, tolerance: float) -> np.ndarray:
     """(F, K) True for both ends of a bone that is off the sequence's length by more than ``tolerance``
-    (keypoint units), but not for a trunk keypoint, and for every keypoint further down the same limb.
+    (keypoint units), and for every keypoint further down the same limb; but not for the trunk's
+    keypoints or the limbs' roots (shoulders, hips), which come from the trunk's own cues.
 
     A bone of the wrong length says that one of its ends is wrong, not which: an elbow the per-frame
     method put inside the chest makes a right hand's forearm too short (on kick's guard the hand had
     been blamed, and a wrong hand that happened to fit the wrong elbow followed instead), and a wrongly
     placed elbow makes the hand after it suspect too (on a squat's hands resting on the knees, both are
-    wrong). The trunk is not blamed for a limb.
+    wrong).
     """
     out = np.zeros(points.shape[:2], bool)
     for j in BONE_JOINTS:  # parents first, so a suspect joint passes it on down its limb
@@ -68,7 +72,8 @@ def length_outliers(points: np.ndarray, lengths: np.ndarray, tolerance: float) -
         wrong = np.abs(d - lengths[j]) > tolerance
         out[:, b] |= wrong
         if a not in _TRUNK:
-            out[:, a] |= wrong
+            if a not in _LIMB_ROOTS:
+                out[:, a] |= wrong
             out[:, b] |= out[:, a]
     return out
 
