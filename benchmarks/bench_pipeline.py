@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from hullpose.io.capture import open_capture
-from hullpose.evaluation import evaluate_arrays
+from hullpose.evaluation import evaluate_arrays, per_keypoint_table
 from hullpose.io.keypoints import KEYPOINT_NAMES, read_keypoints
 from hullpose.pipeline import PipelineOptions, Reconstructor
 from hullpose.hull.silhouettes import RaggedParams
@@ -69,12 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, c, n, failed, t in speed_rows:
         print(f"| {name} | {c} | {n} | {failed} | " + " | ".join(f"{t[s]:.0f}" for s in STAGES) + " |")
     if args.per_keypoint and per_kp:
-        cols = list(per_kp)
         print("\nPer-keypoint error, mm\n")
-        print("| keypoint | " + " | ".join(cols) + " |")
-        print("|---|" + "---|" * len(cols))
-        for k in KEYPOINT_NAMES:
-            print(f"| {k} | " + " | ".join(f"{per_kp[c][k]:.0f}" for c in cols) + " |")
+        print(per_keypoint_table(per_kp))
     return 0
 
 

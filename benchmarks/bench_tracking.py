@@ -6,11 +6,12 @@ capture, per frame against tracked: MPJPE, PCK@50, presence, left/right swaps, f
 acceleration error and the spread of the limb bones' lengths; then the time tracking takes per frame
 against the per-frame pipeline's. Prints markdown tables.
 
-    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6]
+    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint]
     python benchmarks/bench_tracking.py --synthetic [--frames 40]
 
 ``--synthetic`` measures the same on the package's own capsule body instead (no shared data needed):
 every built-in motion, a full turn among them, on rings of 12, 8, 6 and 4 cameras (480x360 px masks).
+``--per-keypoint`` also prints each keypoint's tracked error per capture.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 
 from hullpose import synthetic
 from hullpose.cli import known_fps
-from hullpose.evaluation import Evaluation, evaluate_arrays
+from hullpose.evaluation import Evaluation, evaluate_arrays, per_keypoint_table
 from hullpose.io.capture import open_capture
 from hullpose.io.keypoints import read_keypoints
 from hullpose.pipeline import PipelineOptions, Reconstructor
@@ -66,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--smoothing-hz", type=float, default=TrackingParams.cutoff_hz)
     ap.add_argument("--synthetic", action="store_true", help="the package's synthetic captures instead of the shared ones")
     ap.add_argument("--frames", type=int, default=40, help="frames of each synthetic capture (default 40)")
+    ap.add_argument("--per-keypoint", action="store_true", help="also print each keypoint's tracked error")
     args = ap.parse_args(argv)
     if not args.synthetic and not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
@@ -79,14 +81,14 @@ def main(argv: list[str] | None = None) -> int:
                     root = Path(tmp) / f"{motion}_{cameras}"
                     synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=cameras, size=(480, 360), rgb=False)
                     captures[f"{motion}, {cameras}"] = root
-            return _report(captures, params)
+            return _report(captures, params, args.per_keypoint)
     names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / "gt" / "keypoints3d.json").is_file())
-    return _report({name: SHARED / name for name in names}, params)
+    return _report({name: SHARED / name for name in names}, params, args.per_keypoint)
 
 
-def _report(captures: dict[str, Path], params: TrackingParams) -> int:
+def _report(captures: dict[str, Path], params: TrackingParams, per_keypoint: bool = False) -> int:
     """Run, track and evaluate each capture; print the tables."""
-    rows, speed = [], []
+    rows, speed, per_kp = [], [], {}
     for name, root in captures.items():
         frames, kp, evidence, pipeline_ms, fps, cameras = _per_frame(root)
         gf, gk, _ = read_keypoints(root / "gt" / "keypoints3d.json")
@@ -96,7 +98,9 @@ def _report(captures: dict[str, Path], params: TrackingParams) -> int:
         tracked = track(frames, kp, fps, params, **evidence)
         track_ms = (time.perf_counter() - t0) * 1000 / len(frames)
         rows.append(_row(f"{name} ({cameras} cams)", "per frame", evaluate_arrays(kp, gt, frames=frames)))
-        rows.append(_row("", "**tracked**", evaluate_arrays(tracked.keypoints, gt, frames=frames)))
+        tracked_ev = evaluate_arrays(tracked.keypoints, gt, frames=frames)
+        rows.append(_row("", "**tracked**", tracked_ev))
+        per_kp[name] = tracked_ev.per_keypoint_mm
         speed.append(f"| {name} | {len(frames)} | {pipeline_ms:.1f} | {track_ms:.2f} | {100 * track_ms / pipeline_ms:.1f} |")
         print(f"  {name}: done", file=sys.stderr, flush=True)
     print("| capture | keypoints | MPJPE mm | PCK@50 % | presence % | L/R swapped % | frames > 100 mm % | accel. error mm/frame² | bone spread mm |")
@@ -106,6 +110,9 @@ def _report(captures: dict[str, Path], params: TrackingParams) -> int:
     print("| capture | frames | pipeline ms/frame (median) | tracking ms/frame | tracking / pipeline % |")
     print("|---|---|---|---|---|")
     print("\n".join(speed))
+    if per_keypoint:
+        print("\nPer-keypoint error of the tracked keypoints, mm\n")
+        print(per_keypoint_table(per_kp))
     return 0
 
 

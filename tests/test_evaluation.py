@@ -83,3 +83,13 @@ def test_sequence_metrics_have_known_answers():
     lengths = np.array([100.0] * 4 + [elbow_to_hand])
     assert ev.bone_spread_mm == pytest.approx(lengths.std(), rel=1e-6)
     assert np.isnan(evaluate_arrays(pred, gt, frames=[0, 2, 4, 6, 8]).accel_mm)  # no three frames in a row
+
+
+def test_per_keypoint_table_has_a_row_per_keypoint_and_a_column_per_capture():
+    from hullpose.evaluation import per_keypoint_table
+    from hullpose.io.keypoints import KEYPOINT_NAMES
+
+    per = {"walk": {k: float(i) for i, k in enumerate(KEYPOINT_NAMES)}, "kick": {k: 2.6 * i for i, k in enumerate(KEYPOINT_NAMES)}}
+    lines = per_keypoint_table(per).splitlines()
+    assert lines[0] == "| keypoint | walk | kick |" and len(lines) == 2 + len(KEYPOINT_NAMES)
+    assert lines[2] == "| head | 0 | 0 |" and lines[-1] == f"| right_foot | 17 | {2.6 * 17:.0f} |"

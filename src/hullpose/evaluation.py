@@ -89,6 +89,15 @@ def evaluate_arrays(pred: np.ndarray, gt: np.ndarray, *, to_mm: float = 1000.0, 
     )
 
 
+def per_keypoint_table(per_capture: dict[str, dict[str, float]]) -> str:
+    """A markdown table of per-keypoint errors (mm, whole millimetres): a row per keypoint, a column per
+    capture of ``per_capture`` (each an :attr:`Evaluation.per_keypoint_mm`)."""
+    cols = list(per_capture)
+    lines = ["| keypoint | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    lines += [f"| {k} | " + " | ".join(f"{per_capture[c][k]:.0f}" for c in cols) + " |" for k in KEYPOINT_NAMES]
+    return "\n".join(lines)
+
+
 def _acceleration_error(pred: np.ndarray, gt: np.ndarray, frames: list[int] | None) -> float:
     """Mean |second difference of pred - that of gt| over keypoints finite in three consecutive frames."""
     f = np.arange(len(pred)) if frames is None else np.asarray(frames)
