@@ -60,10 +60,10 @@ def length_outliers(points: np.ndarray, lengths: np.ndarray, tolerance: float) -
     keypoints or the limbs' roots (shoulders, hips), which come from the trunk's own cues.
 
     A bone of the wrong length says that one of its ends is wrong, not which: an elbow the per-frame
-    method put inside the chest makes a right hand's forearm too short (on kick's guard the hand had
-    been blamed, and a wrong hand that happened to fit the wrong elbow followed instead), and a wrongly
-    placed elbow makes the hand after it suspect too (on a squat's hands resting on the knees, both are
-    wrong).
+    method put inside the chest makes a right hand's forearm too short, and blaming the hand alone
+    leaves the wrong elbow trusted (on kick's guard a wrong hand that happened to fit it was followed
+    instead of the right ones); and a wrongly placed elbow makes the hand after it suspect too (on a
+    squat's hands resting on the knees, both are wrong).
     """
     out = np.zeros(points.shape[:2], bool)
     for j in BONE_JOINTS:  # parents first, so a suspect joint passes it on down its limb
