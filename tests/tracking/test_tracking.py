@@ -203,3 +203,16 @@ def test_whittaker_solves_the_penalised_least_squares_problem(n):
         d[r, r : r + 3] = [1.0, -2.0, 1.0]
     dense = np.linalg.solve(np.diag(w) + 0.7 * d.T @ d, w[:, None] * y)
     np.testing.assert_allclose(whittaker(y, w, 0.7), dense, atol=1e-9)
+
+
+def test_frames_without_ankles_track_without_warnings():
+    import warnings
+
+    truth = _walk(12)
+    kp = _observed(truth, 0.005)
+    kp[:4, [INDEX["left_ankle"], INDEX["right_ankle"]], 3] = 0.0  # both ankles lost in the first frames
+    kp[:4, [INDEX["left_ankle"], INDEX["right_ankle"]], :3] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tracked = track(list(range(12)), kp, FPS)
+    assert np.isfinite(tracked.keypoints[..., :3]).all()

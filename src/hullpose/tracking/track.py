@@ -27,6 +27,7 @@ from scipy.ndimage import binary_closing, find_objects, label
 from hullpose.body.kinematics import JOINT_NAMES, Skeleton, forward_kinematics, inverse_kinematics, joint_keypoints
 from hullpose.errors import HullposeError
 from hullpose.hull.sketch import HullSketch
+from hullpose.io.keypoints import INDEX
 from hullpose.io.skeleton_file import Motion
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, apply_labels, consistent_labels
@@ -264,12 +265,23 @@ def _relabel(points: np.ndarray, conf: np.ndarray, grid: _Timeline, params: Trac
     seen = np.flatnonzero((conf > 0).any(axis=1))
     if len(seen) < 2:
         return {}
-    rough = np.nanmedian(np.linalg.norm(points[seen, 0] - np.nanmean(points[seen, 12:18:4], axis=1), axis=1))
-    cost = params.swap_cost * (rough if np.isfinite(rough) and rough > 0 else 1.0)
+    cost = params.swap_cost * _rough_size(points[seen])
     labels = consistent_labels(points[seen], cost)
     points[seen] = apply_labels(points[seen], labels)
     conf[seen] = apply_labels(conf[seen][..., None], labels)[..., 0]
     return {grid.frame(int(seen[i])): LABELLING_NAMES[lab] for i, lab in enumerate(labels) if lab != 0}
+
+
+def _rough_size(points: np.ndarray) -> float:
+    """The body's size for the labelling's swap cost: the median distance from the head to the ankles'
+    midpoint (one ankle where the other is missing) over frames (F, K, 3) that have both; 1 with none."""
+    ankles = points[:, [INDEX["left_ankle"], INDEX["right_ankle"]]]
+    found = np.isfinite(ankles).all(axis=-1)
+    mid = np.where(found[..., None], ankles, 0.0).sum(axis=1) / np.maximum(found.sum(axis=1), 1)[:, None]
+    d = np.linalg.norm(points[:, INDEX["head"]] - mid, axis=1)[found.any(axis=1)]
+    d = d[np.isfinite(d)]
+    rough = float(np.median(d)) if len(d) else 0.0
+    return rough if rough > 0 else 1.0
 
 
 def _smooth_all(points: np.ndarray, evidence: np.ndarray, lam: float, scale: float) -> tuple[np.ndarray, np.ndarray]:
