@@ -26,15 +26,11 @@ import cv2
 import numpy as np
 from scipy import ndimage as ndi
 
-from hullpose.cli import known_fps
+from bench_tracking import SHARED, ground_truth, per_frame  # the same per-frame run and ground truth as the tracking benchmark
 from hullpose.evaluation import evaluate_arrays
 from hullpose.hull.silhouettes import boundary_roughness
-from hullpose.io.capture import open_capture
-from hullpose.io.keypoints import read_keypoints
-from hullpose.pipeline import PipelineOptions, Reconstructor
 from hullpose.tracking import track
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 #: Share of the boundary cells flipped.
 FLIP = 0.35
 
@@ -84,19 +80,13 @@ def noisy_copy(root: Path, dst: Path, level: float) -> float:
 
 def measure(root: Path) -> tuple[str, dict]:
     """Per frame and tracked evaluations of a capture, and the median closing radius the pipeline chose."""
-    cap = open_capture(root)
-    rec = Reconstructor(cap, PipelineOptions())
-    results = [rec.keypoints(f) for f in cap.frames]
-    kp = np.stack([r.keypoints if r.keypoints is not None else np.full((18, 4), np.nan) for r in results])
-    kp[~np.isfinite(kp[..., 3]), 3] = 0
-    gf, gk, _ = read_keypoints(root / "gt" / "keypoints3d.json")
-    gi = {f: i for i, f in enumerate(gf)}
-    gt = gk[[gi[f] for f in cap.frames]]
-    tracked = track(cap.frames, kp, known_fps(cap)[0], medial=[r.medial for r in results], hulls=[r.hull for r in results])
-    radii = [_closing_radius(r.notes) for r in results]
+    run = per_frame(root)
+    gt = ground_truth(root, run.frames)
+    tracked = track(run.frames, run.keypoints, run.fps, **run.evidence)
+    radii = [_closing_radius(notes) for notes in run.notes]
     return f"{statistics.median(radii):.0f}", {
-        "per frame": evaluate_arrays(kp, gt, frames=cap.frames),
-        "tracked": evaluate_arrays(tracked.keypoints, gt, frames=cap.frames),
+        "per frame": evaluate_arrays(run.keypoints, gt, frames=run.frames),
+        "tracked": evaluate_arrays(tracked.keypoints, gt, frames=run.frames),
     }
 
 

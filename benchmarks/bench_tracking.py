@@ -22,6 +22,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -40,9 +41,20 @@ SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 RINGS = (12, 8, 6, 4)
 
 
-def _per_frame(root: Path) -> tuple[list[int], np.ndarray, dict, float, float | None, int]:
-    """Frames, per-frame keypoints (F, 18, 4), the hull evidence tracking takes (``track``'s ``medial`` and
-    ``hulls``), median pipeline ms per frame, fps and cameras."""
+class PerFrame(NamedTuple):
+    """A capture's per-frame results, as tracking takes them."""
+
+    frames: list[int]
+    keypoints: np.ndarray  # (F, 18, 4), confidence 0 where missing
+    evidence: dict  # ``track``'s ``medial`` and ``hulls``
+    pipeline_ms: float  # median per frame
+    fps: float | None
+    cameras: int
+    notes: list[list[str]]  # each frame's pipeline notes
+
+
+def per_frame(root: Path) -> PerFrame:
+    """Every frame of the capture at ``root`` reconstructed from its given masks or images (default options)."""
     cap = open_capture(root)
     rec = Reconstructor(cap, PipelineOptions())
     rec.keypoints(cap.frames[0])  # warm-up: numba's caches are not part of a frame's time
@@ -51,7 +63,14 @@ def _per_frame(root: Path) -> tuple[list[int], np.ndarray, dict, float, float | 
     kp[~np.isfinite(kp[..., 3]), 3] = 0
     ms = statistics.median(r.timings["total"] for r in results) * 1000
     evidence = {"medial": [r.medial for r in results], "hulls": [r.hull for r in results]}
-    return cap.frames, kp, evidence, ms, known_fps(cap)[0], len(cap.cameras)
+    return PerFrame(cap.frames, kp, evidence, ms, known_fps(cap)[0], len(cap.cameras), [r.notes for r in results])
+
+
+def ground_truth(root: Path, frames: list[int]) -> np.ndarray:
+    """The capture's ground-truth keypoints of ``frames`` (F, 18, 3)."""
+    gf, gk, _ = read_keypoints(root / "gt" / "keypoints3d.json")
+    gi = {f: i for i, f in enumerate(gf)}
+    return gk[[gi[f] for f in frames]]
 
 
 def _row(name: str, how: str, ev: Evaluation) -> str:
@@ -90,10 +109,8 @@ def _report(captures: dict[str, Path], params: TrackingParams, per_keypoint: boo
     """Run, track and evaluate each capture; print the tables."""
     rows, speed, per_kp = [], [], {}
     for name, root in captures.items():
-        frames, kp, evidence, pipeline_ms, fps, cameras = _per_frame(root)
-        gf, gk, _ = read_keypoints(root / "gt" / "keypoints3d.json")
-        gi = {f: i for i, f in enumerate(gf)}
-        gt = gk[[gi[f] for f in frames]]
+        frames, kp, evidence, pipeline_ms, fps, cameras, _ = per_frame(root)
+        gt = ground_truth(root, frames)
         t0 = time.perf_counter()
         tracked = track(frames, kp, fps, params, **evidence)
         track_ms = (time.perf_counter() - t0) * 1000 / len(frames)

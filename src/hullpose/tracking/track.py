@@ -274,7 +274,8 @@ def _relabel(points: np.ndarray, conf: np.ndarray, grid: _Timeline, params: Trac
 
 def _rough_size(points: np.ndarray) -> float:
     """The body's size for the labelling's swap cost: the median distance from the head to the ankles'
-    midpoint (one ankle where the other is missing) over frames (F, K, 3) that have both; 1 with none."""
+    midpoint (one ankle where the other is missing) over the frames (F, K, 3) with a head and an ankle;
+    1 with none."""
     ankles = points[:, [INDEX["left_ankle"], INDEX["right_ankle"]]]
     found = np.isfinite(ankles).all(axis=-1)
     mid = np.where(found[..., None], ankles, 0.0).sum(axis=1) / np.maximum(found.sum(axis=1), 1)[:, None]
