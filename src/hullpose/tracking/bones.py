@@ -12,6 +12,7 @@ Axis legend: F frames, K = 18 keypoints, J = 20 joints.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from hullpose.body.kinematics import BONE_JOINTS, JOINT_INDEX, JOINT_NAMES, KEYPOINT_OF_JOINT, MIRROR_JOINT, bone_start
 from hullpose.io.keypoints import INDEX
@@ -91,16 +92,32 @@ def hold_to_lengths(points: np.ndarray, weights: np.ndarray, lengths: np.ndarray
     """(F, K, 3) poses moved onto the skeleton's bone lengths, least where the evidence is trusted most.
 
     Gauss-Seidel sweeps over the distance constraints: each moves a bone's two ends along the bone, split in
-    inverse proportion to their ``weights`` (F, K; floored so every keypoint can move). Vectorised over frames.
+    inverse proportion to their ``weights`` (F, K; floored so every keypoint can move).
     """
-    x = np.array(points, float)
+    pairs = _constraints(lengths)
+    a = np.array([p[0] for p in pairs], np.int64)
+    b = np.array([p[1] for p in pairs], np.int64)
+    dist = np.array([p[2] for p in pairs], float)
     inv = 1.0 / np.maximum(np.asarray(weights, float), 1e-3)
-    for _ in range(iterations):
-        for a, b, length in _constraints(lengths):
-            d = x[:, b] - x[:, a]
-            n = np.linalg.norm(d, axis=1, keepdims=True)
-            step = (n - length) / np.maximum(n, 1e-12) * d
-            share = (inv[:, a] / (inv[:, a] + inv[:, b]))[:, None]
-            x[:, a] += share * step
-            x[:, b] -= (1 - share) * step
+    return _hold_kernel(np.array(points, float), np.ascontiguousarray(inv), a, b, dist, iterations)
+
+
+# numba: one frame at a time (online tracking) the numpy version spent ~16 ms in per-constraint overhead.
+@njit(cache=True)
+def _hold_kernel(x, inv, a, b, dist, iterations):  # pragma: no cover - numba
+    """:func:`hold_to_lengths` in place on ``x`` (F, K, 3): frames are independent, constraints in order."""
+    for f in range(x.shape[0]):
+        for _ in range(iterations):
+            for c in range(a.size):
+                i, j = a[c], b[c]
+                d0, d1, d2 = x[f, j, 0] - x[f, i, 0], x[f, j, 1] - x[f, i, 1], x[f, j, 2] - x[f, i, 2]
+                n = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                k = (n - dist[c]) / max(n, 1e-12)
+                share = inv[f, i] / (inv[f, i] + inv[f, j])
+                x[f, i, 0] += share * k * d0
+                x[f, i, 1] += share * k * d1
+                x[f, i, 2] += share * k * d2
+                x[f, j, 0] -= (1 - share) * k * d0
+                x[f, j, 1] -= (1 - share) * k * d1
+                x[f, j, 2] -= (1 - share) * k * d2
     return x

@@ -13,7 +13,7 @@ Axis legend: F frames.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solveh_banded
+from numba import njit
 
 
 def penalty_for_cutoff(cutoff_hz: float, fps: float) -> float:
@@ -37,21 +37,78 @@ def _second_difference_gram(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return d0, d1, np.ones(n - 2)
 
 
+# The solve is a hand-written LDL' of the five-band matrix in numba rather than scipy's solveh_banded:
+# tracking solves ~20 000 small systems per 60-frame sequence, and online tracking a window's worth per
+# frame, where scipy's per-call overhead (~40 us) was most of the smoothing's time.
+@njit(cache=True)
+def _solve_five_band(diag, band1, band2, rhs):  # pragma: no cover - numba
+    """x with A x = rhs (n, C), A symmetric positive definite with diagonal ``diag`` (n,), first and
+    second upper bands ``band1`` (n-1,) and ``band2`` (n-2,)."""
+    n = diag.size
+    d = np.empty(n)
+    l1 = np.zeros(n)
+    l2 = np.zeros(n)
+    for i in range(n):
+        if i >= 2:
+            l2[i] = band2[i - 2] / d[i - 2]
+        if i >= 1:
+            v = band1[i - 1]
+            if i >= 2:
+                v -= l2[i] * l1[i - 1] * d[i - 2]
+            l1[i] = v / d[i - 1]
+        d[i] = diag[i]
+        if i >= 1:
+            d[i] -= l1[i] * l1[i] * d[i - 1]
+        if i >= 2:
+            d[i] -= l2[i] * l2[i] * d[i - 2]
+    x = rhs.copy()
+    for i in range(n):
+        if i >= 1:
+            x[i] -= l1[i] * x[i - 1]
+        if i >= 2:
+            x[i] -= l2[i] * x[i - 2]
+    for i in range(n):
+        x[i] /= d[i]
+    for i in range(n - 1, -1, -1):
+        if i + 1 < n:
+            x[i] -= l1[i + 1] * x[i + 1]
+        if i + 2 < n:
+            x[i] -= l2[i + 2] * x[i + 2]
+    return x
+
+
+@njit(cache=True)
+def _whittaker_kernel(y, w, lam, d0, d1, d2):  # pragma: no cover - numba
+    rhs = np.empty_like(y)
+    for i in range(y.shape[0]):
+        for c in range(y.shape[1]):
+            rhs[i, c] = w[i] * y[i, c] if w[i] > 0 else 0.0
+    return _solve_five_band(w + lam * d0 + 1e-12, lam * d1, lam * d2, rhs)
+
+
+@njit(cache=True)
+def _robust_kernel(yy, w0, lam, scale, iterations, d0, d1, d2):  # pragma: no cover - numba
+    """The Cauchy-reweighted fit of :func:`robust_smooth` (``yy`` 0 where missing)."""
+    w = w0.copy()
+    s = _whittaker_kernel(yy, w, lam, d0, d1, d2)
+    for _ in range(iterations):
+        for i in range(len(w)):
+            r2 = 0.0
+            for c in range(yy.shape[1]):
+                r2 += (yy[i, c] - s[i, c]) ** 2
+            w[i] = w0[i] / (1 + r2 / scale**2)
+        s = _whittaker_kernel(yy, w, lam, d0, d1, d2)
+    return s, w
+
+
 def whittaker(y: np.ndarray, weights: np.ndarray, lam: float) -> np.ndarray:
     """(F, C) the smoothed columns of ``y`` (F, C) with per-sample ``weights`` (F,), 0 = no evidence.
 
     Needs at least two samples of positive weight when F >= 3 (the fit is a straight line without them)."""
     y = np.asarray(y, float)
-    n = len(y)
-    w = np.asarray(weights, float)
-    if n < 3:
+    if len(y) < 3:
         return y.copy()
-    d0, d1, d2 = _second_difference_gram(n)
-    ab = np.zeros((3, n))
-    ab[2] = w + lam * d0 + 1e-12
-    ab[1, 1:] = lam * d1
-    ab[0, 2:] = lam * d2
-    return solveh_banded(ab, w[:, None] * np.where(w[:, None] > 0, y, 0.0), check_finite=False)
+    return _whittaker_kernel(np.ascontiguousarray(y), np.asarray(weights, float), float(lam), *_second_difference_gram(len(y)))
 
 
 def robust_smooth(y: np.ndarray, weights: np.ndarray, lam: float, scale: float, iterations: int = 5) -> tuple[np.ndarray, np.ndarray]:
@@ -76,14 +133,20 @@ def robust_smooth(y: np.ndarray, weights: np.ndarray, lam: float, scale: float, 
     """
     y = np.asarray(y, float)
     ok = np.all(np.isfinite(y), axis=1) & (np.asarray(weights) > 0)
-    w0 = np.where(ok, weights, 0.0)
-    w = w0.copy()
+    w0 = np.where(ok, weights, 0.0).astype(float)
     if ok.sum() < 2:
-        return np.where(ok[:, None], y, np.nan), w
+        return np.where(ok[:, None], y, np.nan), w0
     yy = np.where(ok[:, None], y, 0.0)
-    s = whittaker(yy, w, lam)
-    for _ in range(iterations):
-        r = np.linalg.norm(yy - s, axis=1)
-        w = w0 / (1 + (r / scale) ** 2)
-        s = whittaker(yy, w, lam)
-    return s, w
+    if len(y) < 3:
+        return yy, w0
+    return _robust_kernel(yy, w0, float(lam), float(scale), iterations, *_second_difference_gram(len(y)))
+
+
+def smooth_keypoints(points: np.ndarray, evidence: np.ndarray, lam: float, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every keypoint's trajectory robustly smoothed (:func:`robust_smooth`): ``points`` (F, K, 3) with
+    prior weights ``evidence`` (F, K) give (F, K, 3) positions and (F, K) final weights."""
+    sm = np.empty(np.shape(points))
+    w = np.empty(np.shape(evidence))
+    for k in range(sm.shape[1]):
+        sm[:, k], w[:, k] = robust_smooth(points[:, k], evidence[:, k], lam, scale)
+    return sm, w
