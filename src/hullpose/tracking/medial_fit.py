@@ -113,7 +113,14 @@ def _limb_offsets(
 
 
 def search_limb_ends(
-    poses: np.ndarray, trusted: np.ndarray, medial: list[np.ndarray | None], lengths: np.ndarray, stature: float, *, tolerance: float = 0.015
+    poses: np.ndarray,
+    trusted: np.ndarray,
+    medial: list[np.ndarray | None],
+    lengths: np.ndarray,
+    stature: float,
+    *,
+    tolerance: float = 0.015,
+    directions: tuple[int, ...] = (1, -1),
 ) -> tuple[np.ndarray, np.ndarray]:
     """Hands and ankles the track does not trust (``trusted`` (F, K) False) searched for on the medial axis.
 
@@ -124,8 +131,9 @@ def search_limb_ends(
     where it was expected as :func:`fit_to_medial_axis`. The best replaces the end, and its limb's middle
     joint the elbow or knee, when it lies within ``tolerance`` x stature of the axis on average and closer
     than the track's own limb does. So a stretch the track bridged badly (or, at the start or end of a
-    sequence, extrapolated) is followed on the hull from the frames where the limb was seen. Returns the
-    poses and (F, K) True where a keypoint moved.
+    sequence, extrapolated) is followed on the hull from the frames where the limb was seen. ``directions``:
+    the sweeps, 1 forward and -1 backward (an online track has no frames after). Returns the poses and
+    (F, K) True where a keypoint moved.
 
     A candidate farther than sqrt(clip / pull) from where the end is expected cannot win (its pull alone
     exceeds any clipped distance), so only those nearer are scored.
@@ -137,7 +145,7 @@ def search_limb_ends(
         upper, lower = lengths[JOINT_INDEX[KEYPOINT_NAMES[m]]], lengths[JOINT_INDEX[KEYPOINT_NAMES[e]]]
         failed_unanchored: set[int] = set()  # searched from the track's own end: the same search either way
         seen = set(usable)
-        for step in (1, -1):
+        for step in directions:
             for f in usable[::step]:
                 if trusted[f, e] or moved[f, e]:
                     continue

@@ -33,7 +33,7 @@ from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_l
 from hullpose.tracking.labels import LABELLING_NAMES, apply_labels, consistent_labels
 from hullpose.tracking.hull_fit import elbows_inside_hull
 from hullpose.tracking.medial_fit import fit_to_medial_axis, search_limb_ends
-from hullpose.tracking.smoothing import penalty_for_cutoff, robust_smooth
+from hullpose.tracking.smoothing import penalty_for_cutoff, smooth_keypoints
 
 #: Frame rate assumed for the smoothing when a capture does not say its own.
 DEFAULT_FPS = 30.0
@@ -87,10 +87,12 @@ class Tracked:
     filled: list[int] = field(default_factory=list)
     reinitialised: list[int] = field(default_factory=list)
     untracked: list[int] = field(default_factory=list)
+    #: Set when tracked online (:mod:`.online`): how long after each frame its pose was given, seconds.
+    online_lag_s: float | None = None
 
     def summary(self) -> dict:
         """What tracking did, as plain JSON values (the ``log.jsonl`` tracking record)."""
-        return {
+        out = {
             "frames": len(self.frames),
             "bone_lengths": {n: round(float(v), 6) for n, v in zip(JOINT_NAMES, self.motion.skeleton.lengths) if v > 0},
             "relabelled": {str(f): how for f, how in self.relabelled.items()},
@@ -98,6 +100,9 @@ class Tracked:
             "reinitialised": self.reinitialised,
             "untracked": self.untracked,
         }
+        if self.online_lag_s is not None:
+            out["online"] = {"lag_s": self.online_lag_s}
+        return out
 
 
 @dataclass(frozen=True)
@@ -183,18 +188,35 @@ def _placed(per_frame: Sequence | None, at: np.ndarray, length: int) -> list:
 
 
 def _with_hull_evidence(fit: "_Fit", points: np.ndarray, conf: np.ndarray, medial: list, hulls: list) -> tuple[np.ndarray, np.ndarray]:
-    """The evidence with the first track's elbows and knees fitted to the medial axis in place of the
-    per-frame ones, where the fit found them on it; where the track did not trust a hand or an ankle, that
-    limb's end searched for on the medial axis first; and the elbows of arms still open placed inside
-    the hull."""
+    """The evidence refined on the hull (:func:`hull_evidence`) around the first track's poses."""
     poses = np.where(fit.posed[:, None, None], fit.keypoints[..., :3], np.nan)
-    stature = stature_of(fit.lengths)
-    searched, found = search_limb_ends(poses, fit.trusted, medial, fit.lengths, stature)
-    fitted, moved = fit_to_medial_axis(searched, medial, fit.lengths, stature)
+    evidence, new_conf, _ = hull_evidence(poses, fit.trusted, fit.lengths, points, conf, medial, hulls)
+    return evidence, new_conf
+
+
+def hull_evidence(
+    poses: np.ndarray,
+    trusted: np.ndarray,
+    lengths: np.ndarray,
+    points: np.ndarray,
+    conf: np.ndarray,
+    medial: list,
+    hulls: list,
+    directions: tuple[int, ...] = (1, -1),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The evidence (F, K, 3) ``points`` and (F, K) ``conf`` with a track's elbows and knees fitted to the
+    medial axis in place of the per-frame ones, where the fit found them on it; where the track (``poses``
+    (F, K, 3), NaN where it has none) did not trust a hand or an ankle, that limb's end searched for on the
+    medial axis first (swept through the frames in ``directions``: 1 forward, -1 backward); and the elbows
+    of arms still open placed inside the hull. Returns the evidence, its confidences and (F, K) True where
+    a limb's end was found by the search."""
+    stature = stature_of(lengths)
+    searched, found = search_limb_ends(poses, trusted, medial, lengths, stature, directions=directions)
+    fitted, moved = fit_to_medial_axis(searched, medial, lengths, stature)
     new_conf = np.where(found, SEARCHED_CONFIDENCE, np.where(moved, np.maximum(conf, MEDIAL_CONFIDENCE), conf))
     evidence = np.where((moved | found)[..., None], fitted, points)
-    evidence, inside = elbows_inside_hull(poses, evidence, new_conf, fit.trusted, moved | found, hulls, fit.lengths)
-    return evidence, np.where(inside, SEARCHED_CONFIDENCE, new_conf)
+    evidence, inside = elbows_inside_hull(poses, evidence, new_conf, trusted, moved | found, hulls, lengths)
+    return evidence, np.where(inside, SEARCHED_CONFIDENCE, new_conf), found
 
 
 #: Confidence of an elbow or knee fitted to the medial axis, as evidence for the second track.
@@ -245,7 +267,7 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
     lam = penalty_for_cutoff(params.cutoff_hz, fps / grid.step)
     evidence = conf * np.where(length_outliers(points, lengths, params.length_tolerance * stature), WEAK_EVIDENCE, 1.0)
     scale = stature * params.outlier_scale
-    first = _smooth_all(points, evidence, lam, scale)  # the whole timeline in one stretch
+    first = smooth_keypoints(points, evidence, lam, scale)  # the whole timeline in one stretch
     segments, trust = _segments(evidence, first[1], fps / grid.step, params)
     with contextlib.suppress(ValueError):  # measured again on the evidence the first pass trusted, if it saw every bone
         lengths = sequence_lengths(points, trust)
@@ -265,14 +287,14 @@ def _relabel(points: np.ndarray, conf: np.ndarray, grid: _Timeline, params: Trac
     seen = np.flatnonzero((conf > 0).any(axis=1))
     if len(seen) < 2:
         return {}
-    cost = params.swap_cost * _rough_size(points[seen])
+    cost = params.swap_cost * rough_size(points[seen])
     labels = consistent_labels(points[seen], cost)
     points[seen] = apply_labels(points[seen], labels)
     conf[seen] = apply_labels(conf[seen][..., None], labels)[..., 0]
     return {grid.frame(int(seen[i])): LABELLING_NAMES[lab] for i, lab in enumerate(labels) if lab != 0}
 
 
-def _rough_size(points: np.ndarray) -> float:
+def rough_size(points: np.ndarray) -> float:
     """The body's size for the labelling's swap cost: the median distance from the head to the ankles'
     midpoint (one ankle where the other is missing) over the frames (F, K, 3) with a head and an ankle;
     1 with none."""
@@ -283,15 +305,6 @@ def _rough_size(points: np.ndarray) -> float:
     d = d[np.isfinite(d)]
     rough = float(np.median(d)) if len(d) else 0.0
     return rough if rough > 0 else 1.0
-
-
-def _smooth_all(points: np.ndarray, evidence: np.ndarray, lam: float, scale: float) -> tuple[np.ndarray, np.ndarray]:
-    """Every keypoint's trajectory robustly smoothed: (F, K, 3) positions and (F, K) final weights."""
-    sm = np.empty(points.shape)
-    w = np.empty(evidence.shape)
-    for k in range(points.shape[1]):
-        sm[:, k], w[:, k] = robust_smooth(points[:, k], evidence[:, k], lam, scale)
-    return sm, w
 
 
 def _segments(evidence: np.ndarray, weights: np.ndarray, rate: float, params: TrackingParams) -> tuple[list[tuple[int, int]], np.ndarray]:
@@ -324,7 +337,7 @@ def _fit_segments(points, evidence, segments, lam, scale, whole) -> tuple[np.nda
         if len(has) < 2:
             continue
         lo, hi = has[0], has[-1] + 1  # no extrapolation past the last evidence
-        s, ww = whole if (lo, hi) == (0, len(points)) else _smooth_all(points[lo:hi], evidence[lo:hi], lam, scale)
+        s, ww = whole if (lo, hi) == (0, len(points)) else smooth_keypoints(points[lo:hi], evidence[lo:hi], lam, scale)
         sm[lo:hi], w[lo:hi] = s, ww
         for i in range(lo, hi):
             states[i] = "tracked" if evidence[i].sum() > 0 else "filled"
