@@ -258,6 +258,28 @@ def test_run_tracks_unless_asked_not_to(capture, tmp_path, capsys, track):
     assert np.allclose(written, per_frame, atol=1e-6) != track  # tracking moves the keypoints onto one skeleton
 
 
+def test_run_online_tracks_each_frame_as_it_comes(capture, tmp_path, capsys):
+    out = tmp_path / "res"
+    assert main(["run", str(capture), "-o", str(out), *GRID, "--online", "--lag", "0"]) == EXIT_OK
+    captured = capsys.readouterr()
+    assert "tracked online (each frame's pose 0 s later): one skeleton over 3 frames" in captured.out, captured.out
+    last = json.loads((out / "log.jsonl").read_text().splitlines()[-1])
+    assert last["tracking"]["online"] == {"lag_s": 0.0} and last["tracking"]["frames"] == 3
+    skeleton = json.loads((out / "skeleton.json").read_text())
+    assert [f["frame"] for f in skeleton["frames"]] == [0, 1, 2]
+    doc = json.loads((out / "keypoints3d.json").read_text())
+    assert [f["frame"] for f in doc["frames"]] == [0, 1, 2] and all(f["keypoints3d"] for f in doc["frames"])
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [(["--lag", "0.2"], "--lag needs --online"), (["--online", "--no-track"], "exclude each other"), (["--online", "--lag", "0.6"], "--lag must be under 0.5 s")],
+)
+def test_online_options_that_do_not_fit_are_refused(capture, tmp_path, capsys, args, message):
+    assert main(["run", str(capture), "-o", str(tmp_path / "res"), *GRID, *args]) == EXIT_USAGE
+    assert message in capsys.readouterr().err
+
+
 def test_a_single_frame_keeps_its_per_frame_keypoints(capture, tmp_path, capsys):
     out = tmp_path / "res"
     assert main(["run", str(capture), "-o", str(out), "--frames", "1", *GRID]) == EXIT_OK

@@ -53,6 +53,7 @@ from hullpose.pipeline import (
 )
 from hullpose.synthetic import MOTIONS, write_capture
 from hullpose.tracking import TrackingParams
+from hullpose.tracking.online import OnlineParams
 from hullpose.skeleton.thinning import METHODS as THINNING_METHODS
 from hullpose.hull.volume import DEFAULT_GRID_HEIGHT
 
@@ -117,13 +118,27 @@ def _positive_int(text: str) -> int:
     return v
 
 
-def _positive_float(text: str) -> float:
+def _number(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not np.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    v = _number(text)
     if not v > 0:
         raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return v
+
+
+def _non_negative_float(text: str) -> float:
+    v = _number(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must not be negative, got {text}")
     return v
 
 
@@ -279,6 +294,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--smoothing-hz", type=_positive_float, default=TrackingParams.cutoff_hz, metavar="HZ",
         help="tracking: cut-off of the trajectory smoothing, Hz; lower is smoother, higher follows faster motion (default: %(default)s)",
+    )  # fmt: skip
+    r.add_argument(
+        "--online", action="store_true",
+        help="tracking: track each frame as it is reconstructed, from the frames before it only (as a live run would), "
+        "instead of the whole sequence at the end; less accurate (see the README)",
+    )  # fmt: skip
+    r.add_argument(
+        "--lag", type=_non_negative_float, default=OnlineParams.lag_s, metavar="S",
+        help="with --online: each frame's pose is given S seconds later, smoothed with the frames up to then; 0 = at once (default: %(default)s)",
     )  # fmt: skip
     r.add_argument(
         "--workers", type=_positive_int, default=None, metavar="N",
@@ -482,9 +506,10 @@ def _reconstruct(
     resume: bool = False,
     tracking: TrackingParams | None = TrackingParams(),
     cluster: dict | None = None,
+    online: OnlineParams | None = None,
 ) -> CaptureRun:
     """Run the capture with a progress bar; ``tracking`` None: per frame only (said once); ``cluster``:
-    ``run_capture``'s ``scheduler`` and ``batch_frames`` arguments."""
+    ``run_capture``'s ``scheduler`` and ``batch_frames`` arguments; ``online``: tracked online."""
     if tracking is None:
         console.print(PER_FRAME_NOTE, highlight=False)
     with _progress(console) as progress:
@@ -495,7 +520,7 @@ def _reconstruct(
 
         return run_capture(
             cap, out, frames=frames, options=options, on_frame=on_frame, workers=workers, resume=resume,
-            track=tracking is not None, tracking=tracking or TrackingParams(), **(cluster or {}),
+            track=tracking is not None, tracking=tracking or TrackingParams(), online=online, **(cluster or {}),
         )  # fmt: skip
 
 
@@ -506,8 +531,10 @@ def summarize_tracking(run: CaptureRun, console: Console) -> None:
         if run.tracking_note:
             console.print(run.tracking_note, highlight=False)
         return
+    how = "tracked: one skeleton" if t.online_lag_s is None else f"tracked online (each frame's pose {t.online_lag_s:g} s later): one skeleton"
+    bones = "bones fixed" if t.online_lag_s is None else "bones measured as it went"
     console.print(
-        f"tracked: one skeleton over {len(t.motion.frames)} frames, bones fixed; {len(t.relabelled)} frame(s) relabelled, "
+        f"{how} over {len(t.motion.frames)} frames, {bones}; {len(t.relabelled)} frame(s) relabelled, "
         f"{len(t.filled)} filled, {len(t.reinitialised)} reinitialised, {len(t.untracked)} without a pose",
         highlight=False,
     )
@@ -604,7 +631,8 @@ def cmd_run(args, console: Console, err: Console) -> int:
         raise HullposeError("--workers and --scheduler exclude each other: the cluster's workers run the frames")
     cluster = {"scheduler": args.scheduler, "batch_frames": args.batch_frames} if args.scheduler else None
     tracking = None if args.no_track else _tracking_params(args)
-    run = _reconstruct(cap, args.out, frames, options, talk, args.workers, args.resume, tracking, cluster)
+    online = _online_params(args, tracking)
+    run = _reconstruct(cap, args.out, frames, options, talk, args.workers, args.resume, tracking, cluster, online)
     summarize(run.results, talk)
     summarize_tracking(run, talk)
     if args.quiet:
@@ -618,6 +646,23 @@ def _tracking_params(args) -> TrackingParams:
         return TrackingParams(cutoff_hz=args.smoothing_hz)
     except ValueError as exc:
         raise HullposeError(str(exc)) from None
+
+
+def _online_params(args, tracking: TrackingParams | None) -> OnlineParams | None:
+    """The online tracking's settings, None for a run tracked offline; refuses options that do not fit."""
+    if not args.online:
+        if args.lag != OnlineParams.lag_s:
+            raise HullposeError("--lag needs --online: an offline track smooths the whole sequence, with no lag")
+        return None
+    if tracking is None:
+        raise HullposeError("--online and --no-track exclude each other")
+    try:
+        online = OnlineParams(lag_s=args.lag)
+        if online.lag_s >= tracking.lost_after_s:
+            raise ValueError(f"--lag must be under {tracking.lost_after_s} s, the time after which a track counts as lost")
+    except ValueError as exc:
+        raise HullposeError(str(exc)) from None
+    return online
 
 
 def _written(run: CaptureRun) -> list[str]:

@@ -44,6 +44,7 @@ from hullpose.io.runlog import (
 from hullpose.io.skeleton_file import write_skeleton
 from hullpose.tracking import Tracked, TrackingError, TrackingParams
 from hullpose.tracking import track as track_sequence
+from hullpose.tracking.online import OnlineParams, OnlineTracker
 from hullpose.hull.silhouettes import (
     AdaptiveBackground,
     RaggedParams,
@@ -532,6 +533,7 @@ def run_capture(
     resume: bool = False,
     track: bool = True,
     tracking: TrackingParams = TrackingParams(),
+    online: OnlineParams | None = None,
     scheduler: str | None = None,
     batch_frames: int | None = None,
 ) -> CaptureRun:
@@ -543,6 +545,9 @@ def run_capture(
     last ``{"tracking": ...}`` line of the log says which frames were relabelled, filled or reinitialised.
     Without ``track`` (or when the sequence cannot be tracked, which the result's ``tracking_note`` says),
     the keypoints file holds the per-frame keypoints and no ``skeleton.json`` is written.
+    ``online``: track each frame as its result arrives, from the frames before it only
+    (:class:`~hullpose.tracking.online.OnlineTracker`: what a live run gives), instead of the whole
+    sequence at the end.
     ``workers``: processes the frames are spread over (frames are independent); 1 (the default) = one
     after another in this process; ``None`` = the usable cores (1 for fewer than
     :data:`MIN_PARALLEL_FRAMES` frames), which is what ``hullpose run`` does. Worker processes are
@@ -575,6 +580,7 @@ def run_capture(
     rec = Reconstructor(capture, options)  # checks the silhouette source here, before any process starts
     stream = _frame_stream(rec, todo, workers, scheduler, batch_frames)
     results: list[FrameResult] = []
+    live = _LiveTrack(capture, tracking, online, frames) if track and online is not None else None
     with open(log_path, "w" if kept is None else "a") as log, contextlib.closing(stream):  # closing: stops the workers early on an error
         if kept is None:
             log.write(header_line(run))
@@ -584,9 +590,14 @@ def run_capture(
             if new:
                 log.write(json.dumps(res.log_record()) + "\n")
                 log.flush()
+            if live is not None:
+                live.feed(res)
             if on_frame is not None:
                 on_frame(res)
-        tracked, note = _track(results, capture, tracking) if track and results else (None, "")
+        if live is not None:
+            tracked, note = live.finish() if results else (None, "")
+        else:
+            tracked, note = _track(results, capture, tracking) if track and results else (None, "")
         if tracked is not None:
             log.write(json.dumps({TRACKING_KEY: tracked.summary()}) + "\n")
     _write_results(out_dir, results, tracked, capture)
@@ -613,6 +624,38 @@ def _track(results: list[FrameResult], capture: Capture, params: TrackingParams)
         return None, f"not tracked, keypoints are per frame: {exc}"
     except Exception as exc:  # a fault in tracking must not lose the run: its frames stand as they are
         return None, f"not tracked, keypoints are per frame: tracking failed (unexpected {type(exc).__name__}: {exc})"
+
+
+class _LiveTrack:
+    """The online tracker fed each frame's result as it arrives; a fault stops it, not the run."""
+
+    def __init__(self, capture: Capture, params: TrackingParams, online: OnlineParams, frames: list[int]) -> None:
+        steps = np.diff(frames)
+        step = int(np.gcd.reduce(steps)) if len(steps) else 1
+        self.tracker = OnlineTracker(capture.fps, params, online, step=max(step, 1))
+        self.failure = ""
+
+    def feed(self, res: FrameResult) -> None:
+        if self.failure:
+            return
+        try:
+            self.tracker.update(res.frame, res.keypoints, res.medial, res.hull)
+        except Exception as exc:  # a fault in tracking must not lose the run: its frames stand as they are
+            self.failure = f"tracking failed (unexpected {type(exc).__name__}: {exc})"
+
+    def finish(self) -> tuple[Tracked | None, str]:
+        """The tracked sequence, or None and why not."""
+        if not self.failure:
+            try:
+                self.tracker.finish()
+                tracked = self.tracker.result()
+            except Exception as exc:
+                self.failure = f"tracking failed (unexpected {type(exc).__name__}: {exc})"
+            else:
+                if len(tracked.motion.frames):
+                    return tracked, ""
+                self.failure = "no frame could be tracked (some bone was never seen)"
+        return None, f"not tracked, keypoints are per frame: {self.failure}"
 
 
 def _output_folder(out_dir: Path) -> Path:
