@@ -54,6 +54,21 @@ def test_swapped_labels_are_restored():
     assert untouched.relabelled == {}
 
 
+def test_each_labelling_swaps_what_its_name_says():
+    from hullpose.tracking.labels import LABELLING_NAMES
+
+    swapped = [{n.split("_")[1] for n, k in zip(INDEX, order) if INDEX[n] != k} for order in LABELLINGS]
+    assert dict(zip(LABELLING_NAMES, swapped)) == {
+        "as found": set(),
+        "arms swapped": {"shoulder", "elbow", "hand"},
+        "legs swapped": {"hip", "knee", "ankle", "foot"},
+        "arms and legs swapped": {"shoulder", "elbow", "hand", "hip", "knee", "ankle", "foot"},
+    }
+    for i in range(4):
+        for j in range(4):
+            np.testing.assert_array_equal(LABELLINGS[i][LABELLINGS[i ^ j]], LABELLINGS[j])
+
+
 def test_a_turning_body_keeps_its_sides():
     truth = _walk(60, turn_deg=360.0)  # a full turn in 2 s while walking
     kp = _observed(truth, 0.01, seed=1)

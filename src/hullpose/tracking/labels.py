@@ -27,8 +27,8 @@ _LEGS = _limb(("hip", "knee", "ankle", "foot"))
 def _labellings() -> np.ndarray:
     """(P, K) keypoint orders: as given, arms swapped, legs swapped, both swapped."""
     out = []
-    for swap_arms in (False, True):
-        for swap_legs in (False, True):
+    for swap_legs in (False, True):
+        for swap_arms in (False, True):
             order = np.arange(len(KEYPOINT_NAMES))
             for swap, limb in ((swap_arms, _ARMS), (swap_legs, _LEGS)):
                 if swap:
@@ -37,7 +37,9 @@ def _labellings() -> np.ndarray:
     return np.array(out)
 
 
-#: The four labellings of a frame, as keypoint orders (row 0 keeps the frame's own labels).
+#: The four labellings of a frame, as keypoint orders (row 0 keeps the frame's own labels). Row ``i``
+#: swaps the arms when bit 0 of ``i`` is set and the legs when bit 1 is, so ``i ^ j`` takes labelling
+#: ``i`` to ``j``.
 LABELLINGS: np.ndarray = _labellings()
 #: What each labelling does, for the log.
 LABELLING_NAMES: tuple[str, ...] = ("as found", "arms swapped", "legs swapped", "arms and legs swapped")
