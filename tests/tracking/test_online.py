@@ -76,6 +76,17 @@ def test_swapped_labels_are_restored_online(lag_s):
     assert _errors(result.keypoints, truth).max() < 0.04
 
 
+@pytest.mark.parametrize("labelling", [1, 2, 3])
+def test_a_track_that_starts_on_the_wrong_sides_comes_back_to_them(labelling):
+    truth = _walk(45)
+    kp = _observed(truth, 0.01, seed=3)
+    kp[:8] = kp[:8][:, LABELLINGS[labelling]]  # the first frames' sides wrong, the rest right
+    result = track_online(list(range(45)), kp, FPS)
+    err = _errors(result.keypoints, truth)
+    assert np.all(err[20:] < 0.04), err.round(3)
+    assert all(f < 20 for f in result.relabelled), result.relabelled  # later frames keep their own sides
+
+
 def test_a_turning_body_keeps_its_sides_online():
     truth = _walk(60, turn_deg=360.0)  # a full turn in 2 s while walking
     kp = _observed(truth, 0.01, seed=1)

@@ -4,8 +4,10 @@
 measures the bones on every frame. A live user has only the frames so far, so :class:`OnlineTracker`
 makes the same steps causal, one frame at a time:
 
-- the new frame's sides are labelled against the last frame's (the labelling that moves its limbs
-  least, with the same cost for a swap as offline);
+- the sides are labelled by the forward pass of the offline Viterbi (the labellings whose limbs move
+  least, with the same cost for a swap): each new frame takes the end of the best path so far, and
+  the frames of the window are relabelled along that path, so a track that started on the wrong
+  sides comes back to the per-frame ones instead of holding the swap;
 - the bones are measured on the frames so far (the median, as offline) until ``settle_s`` has passed
   with every bone seen, then re-measured on the evidence the track trusted and held fixed;
 - every keypoint's trajectory is smoothed over a trailing window of ``window_s`` with the same robust
@@ -73,6 +75,8 @@ class _Row:
     points: np.ndarray  # (K, 3), NaN where missing
     conf: np.ndarray  # (K,), 0 where missing
     medial: np.ndarray | None
+    label: int = 0  # the labelling applied to the frame's own keypoints (row of LABELLINGS)
+    back: np.ndarray | None = None  # (P,) for each labelling, the best labelling of the frame with evidence before
     anchor: np.ndarray = field(default_factory=lambda: np.zeros(18, bool))  # trusted or found: the next frame's search starts here
     pose: np.ndarray | None = None  # (K, 3) the track's pose when this row was the newest
     reinitialised: bool = False
@@ -105,6 +109,8 @@ class OnlineTracker:
         self._settled = False
         self._smoothed: tuple[np.ndarray, np.ndarray] | None = None  # the last window's fit
         self._since_restart = 0  # frames since the window last restarted
+        self._label_cost: np.ndarray | None = None  # (P,) the forward Viterbi cost of each labelling of the last frame with evidence
+        self._last_raw: np.ndarray | None = None  # that frame's keypoints as found
         self._out: list[TrackedFrame] = []
         self._poses: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # frame -> (root, rotations)
         self._pose_lengths: dict[int, np.ndarray] = {}
@@ -181,26 +187,43 @@ class OnlineTracker:
                 raise ValueError(f"keypoints must be (18, 4), got {kp.shape}")
             found = (kp[:, 3] > 0) & np.all(np.isfinite(kp[:, :3]), axis=1)
             points[found], conf[found] = kp[found, :3], kp[found, 3]
-        labelling = self._labelling(points)
-        if labelling:
-            points, conf = points[LABELLINGS[labelling]], conf[LABELLINGS[labelling]]
-            self.relabelled[frame] = LABELLING_NAMES[labelling]
-        self._rows.append(_Row(frame, points, conf, medial))
+        row = _Row(frame, points, conf, medial)
+        if conf.any():
+            self._label(row)
+        self._rows.append(row)
         del self._rows[: -self._window]
+        if conf.any():
+            self._relabel_window()
 
-    def _labelling(self, points: np.ndarray) -> int:
-        """The labelling (row of :data:`LABELLINGS`) of a frame's keypoints that keeps the last frame's sides."""
-        last = next((r for r in reversed(self._rows) if r.conf.any()), None)
-        if last is None or not np.isfinite(points).any():
-            return 0
-        d = np.linalg.norm(points[LABELLINGS] - last.points[None], axis=-1)  # (P, K)
-        seen = np.isfinite(d)
-        if not seen.any():
-            return 0
-        cost = np.where(seen, d, 0).sum(axis=1) / np.maximum(seen.sum(axis=1), 1)
-        size = stature_of(self._lengths) if self._lengths is not None else rough_size(np.stack([r.points for r in self._rows] + [points]))
-        cost[1:] += self.params.swap_cost * size
-        return int(np.argmin(cost))
+    def _label(self, row: _Row) -> None:
+        """One forward Viterbi step over the new frame's labellings (:func:`~hullpose.tracking.labels.consistent_labels`)."""
+        raw = row.points
+        size = stature_of(self._lengths) if self._lengths is not None else rough_size(np.stack([r.points for r in self._rows] + [raw]))
+        prior = np.where(np.arange(len(LABELLINGS)) == 0, 0.0, self.params.swap_cost * size)
+        if self._label_cost is None or self._last_raw is None:
+            cost, back = prior, np.zeros(len(LABELLINGS), int)
+        else:
+            d = np.linalg.norm(self._last_raw[LABELLINGS][:, None] - raw[LABELLINGS][None], axis=-1)  # (P, P, K)
+            seen = np.isfinite(d)
+            steps = np.where(seen, d, 0).sum(axis=-1) / np.maximum(seen.sum(axis=-1), 1)
+            total = self._label_cost[:, None] + steps  # (from, to)
+            back = np.argmin(total, axis=0)
+            cost = total[back, np.arange(len(LABELLINGS))] + prior
+        self._label_cost, self._last_raw = cost - cost.min(), raw
+        row.back = back
+
+    def _relabel_window(self) -> None:
+        """The window's frames relabelled along the best path ending at the newest frame's best labelling."""
+        label = int(np.argmin(self._label_cost))
+        for row in reversed(self._rows):
+            if row.back is None:
+                continue
+            if label != row.label:
+                order = LABELLINGS[label ^ row.label]  # from the labelling the row has to the path's
+                row.points, row.conf, row.anchor = row.points[order], row.conf[order], row.anchor[order]
+                row.pose = None if row.pose is None else row.pose[order]
+                row.label = label
+            label = int(row.back[label])
 
     def _measure_bones(self) -> bool:
         """The bones from the frames so far, until they settle; whether the newest frame joined the frames
@@ -306,6 +329,8 @@ class OnlineTracker:
         kp[:, 3] = np.where(trusted, row.conf, self.params.fitted_confidence)
         row.pose = kp[:, :3].copy()  # where the next frame's limb-end search starts
         self._poses[row.frame] = (root[0], rot[0])
+        if row.label:
+            self.relabelled[row.frame] = LABELLING_NAMES[row.label]
         state = "reinitialised" if row.reinitialised else "tracked" if row.conf.any() else "filled"
         return TrackedFrame(row.frame, kp, state)
 
