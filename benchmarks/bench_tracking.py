@@ -6,12 +6,14 @@ capture, per frame against tracked: MPJPE, PCK@50, presence, left/right swaps, f
 acceleration error and the spread of the limb bones' lengths; then the time tracking takes per frame
 against the per-frame pipeline's. Prints markdown tables.
 
-    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint]
-    python benchmarks/bench_tracking.py --synthetic [--frames 40]
+    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online]
+    python benchmarks/bench_tracking.py --synthetic [--frames 40] [--online]
 
 ``--synthetic`` measures the same on the package's own capsule body instead (no shared data needed):
 every built-in motion, a full turn among them, on rings of 12, 8, 6 and 4 cameras (480x360 px masks).
-``--per-keypoint`` also prints each keypoint's tracked error per capture.
+``--per-keypoint`` also prints each keypoint's tracked error per capture; ``--online`` also tracks each
+capture online (``hullpose run --online``: each frame from the frames before it, at the default lag and
+with none) and prints what that costs against the offline track.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from hullpose.io.capture import open_capture
 from hullpose.io.keypoints import read_keypoints
 from hullpose.pipeline import PipelineOptions, Reconstructor
 from hullpose.tracking import TrackingParams, track
+from hullpose.tracking.online import OnlineParams, track_online
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -87,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--synthetic", action="store_true", help="the package's synthetic captures instead of the shared ones")
     ap.add_argument("--frames", type=int, default=40, help="frames of each synthetic capture (default 40)")
     ap.add_argument("--per-keypoint", action="store_true", help="also print each keypoint's tracked error")
+    ap.add_argument("--online", action="store_true", help="also track online (default lag, and none) against offline")
     args = ap.parse_args(argv)
     if not args.synthetic and not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
@@ -100,14 +104,31 @@ def main(argv: list[str] | None = None) -> int:
                     root = Path(tmp) / f"{motion}_{cameras}"
                     synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=cameras, size=(480, 360), rgb=False)
                     captures[f"{motion}, {cameras}"] = root
-            return _report(captures, params, args.per_keypoint)
+            return _report(captures, params, args.per_keypoint, args.online)
     names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / "gt" / "keypoints3d.json").is_file())
-    return _report({name: SHARED / name for name in names}, params, args.per_keypoint)
+    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online)
 
 
-def _report(captures: dict[str, Path], params: TrackingParams, per_keypoint: bool = False) -> int:
+#: The online runs of ``--online``: (label, lag in seconds).
+ONLINE_LAGS = ((f"lag {OnlineParams.lag_s:g} s", OnlineParams.lag_s), ("lag 0", 0.0))
+
+
+def _online_row(name: str, offline: Evaluation, frames, kp, fps, params, evidence, gt, pipeline_ms: float) -> str:
+    """One capture's online runs against its offline track: MPJPE, acceleration error, frames over 100 mm,
+    bone spread and time, per lag."""
+    cells = [f"{offline.mpjpe_mm:.1f} / {offline.accel_mm:.1f}"]
+    for _, lag in ONLINE_LAGS:
+        t0 = time.perf_counter()
+        tracked = track_online(frames, kp, fps, params, OnlineParams(lag_s=lag), **evidence)
+        ms = (time.perf_counter() - t0) * 1000 / len(frames)
+        ev = evaluate_arrays(tracked.keypoints, gt, frames=frames)
+        cells.append(f"{ev.mpjpe_mm:.1f} / {ev.accel_mm:.1f} | {100 * ev.over_100:.1f} | {100 * ev.swapped:.1f} | {ev.bone_spread_mm:.1f} | {ms:.1f} ({100 * ms / pipeline_ms:.0f} %)")
+    return f"| {name} | " + " | ".join(cells) + " |"
+
+
+def _report(captures: dict[str, Path], params: TrackingParams, per_keypoint: bool = False, online: bool = False) -> int:
     """Run, track and evaluate each capture; print the tables."""
-    rows, speed, per_kp = [], [], {}
+    rows, speed, per_kp, online_rows = [], [], {}, []
     for name, root in captures.items():
         frames, kp, evidence, pipeline_ms, fps, cameras, _ = per_frame(root)
         gt = ground_truth(root, frames)
@@ -118,6 +139,8 @@ def _report(captures: dict[str, Path], params: TrackingParams, per_keypoint: boo
         tracked_ev = evaluate_arrays(tracked.keypoints, gt, frames=frames)
         rows.append(_row("", "**tracked**", tracked_ev))
         per_kp[name] = tracked_ev.per_keypoint_mm
+        if online:
+            online_rows.append(_online_row(name, tracked_ev, frames, kp, fps, params, evidence, gt, pipeline_ms))
         speed.append(f"| {name} | {len(frames)} | {pipeline_ms:.1f} | {track_ms:.2f} | {100 * track_ms / pipeline_ms:.1f} |")
         print(f"  {name}: done", file=sys.stderr, flush=True)
     print("| capture | keypoints | MPJPE mm | PCK@50 % | presence % | L/R swapped % | frames > 100 mm % | accel. error mm/frame² | bone spread mm |")
@@ -127,6 +150,11 @@ def _report(captures: dict[str, Path], params: TrackingParams, per_keypoint: boo
     print("| capture | frames | pipeline ms/frame (median) | tracking ms/frame | tracking / pipeline % |")
     print("|---|---|---|---|---|")
     print("\n".join(speed))
+    if online:
+        head = " | ".join(f"{label}: MPJPE mm / accel. | frames > 100 mm % | L/R swapped % | bone spread mm | ms/frame (of pipeline)" for label, _ in ONLINE_LAGS)
+        print(f"\nOnline against offline\n\n| capture | offline: MPJPE mm / accel. mm/frame² | {head} |")
+        print("|---|---|" + "---|" * (5 * len(ONLINE_LAGS)))
+        print("\n".join(online_rows))
     if per_keypoint:
         print("\nPer-keypoint error of the tracked keypoints, mm\n")
         print(per_keypoint_table(per_kp))
