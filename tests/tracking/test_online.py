@@ -11,38 +11,17 @@ import pytest
 
 from hullpose.body.kinematics import BONE_JOINTS, JOINT_NAMES, bone_lengths_of
 from hullpose.io.keypoints import INDEX, MIRROR
-from hullpose.synthetic import motion_pose, pose_keypoints
 from hullpose.tracking import TrackingParams, track
 from hullpose.tracking.labels import LABELLINGS
 from hullpose.tracking.online import OnlineParams, OnlineTracker, track_online
 
-FPS = 30.0
-
-
-def _walk(frames: int, turn_deg: float = 0.0) -> np.ndarray:
-    """(F, 18, 3) a walk whose heading turns by ``turn_deg`` over the sequence."""
-    out = []
-    for f in range(frames):
-        pose = motion_pose("walk", f, FPS)
-        pose["root_yaw"] = pose.get("root_yaw", 0.0) + turn_deg * f / max(frames - 1, 1)
-        out.append(pose_keypoints(pose))
-    return np.array(out)
-
-
-def _observed(truth: np.ndarray, noise: float, seed: int = 0) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return np.concatenate([truth + rng.normal(scale=noise, size=truth.shape), np.full(truth.shape[:2] + (1,), 0.9)], axis=-1)
-
-
-def _errors(tracked: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """(F,) mean keypoint error per frame, metres."""
-    return np.linalg.norm(tracked[..., :3] - truth, axis=-1).mean(axis=1)
+from walker_sequences import FPS, errors, observed, walk
 
 
 @pytest.mark.parametrize("lag_s", [0.0, 0.1])
 def test_a_frame_s_pose_depends_only_on_the_frames_given_before_it(lag_s):
-    truth = _walk(50)
-    kp = _observed(truth, 0.01, seed=1)
+    truth = walk(50)
+    kp = observed(truth, 0.01, seed=1)
     other = kp.copy()
     other[30:, :, :3] += np.random.default_rng(2).normal(scale=0.2, size=(20, 18, 3))  # a different future
     lag = round(lag_s * FPS)
@@ -53,8 +32,8 @@ def test_a_frame_s_pose_depends_only_on_the_frames_given_before_it(lag_s):
 
 
 def test_each_pose_is_given_after_its_lag_and_finish_gives_the_rest():
-    truth = _walk(12)
-    kp = _observed(truth, 0.01)
+    truth = walk(12)
+    kp = observed(truth, 0.01)
     tracker = OnlineTracker(FPS, online=OnlineParams(lag_s=0.1))  # 3 frames
     given = [[o.frame for o in tracker.update(f, kp[f])] for f in range(12)]
     assert given[:3] == [[], [], []] and given[3:] == [[f] for f in range(9)]
@@ -66,41 +45,41 @@ def test_each_pose_is_given_after_its_lag_and_finish_gives_the_rest():
 
 @pytest.mark.parametrize("lag_s", [0.0, 0.1])
 def test_swapped_labels_are_restored_online(lag_s):
-    truth = _walk(45)
-    kp = _observed(truth, 0.01)
+    truth = walk(45)
+    kp = observed(truth, 0.01)
     swaps = {5: 1, 6: 1, 12: 2, 20: 3, 33: 1}  # frame -> labelling (arms, legs, both)
     for f, lab in swaps.items():
         kp[f] = kp[f][LABELLINGS[lab]]
     result = track_online(list(range(45)), kp, FPS, online=OnlineParams(lag_s=lag_s))
     assert set(result.relabelled) == set(swaps)
-    assert _errors(result.keypoints, truth).max() < 0.04
+    assert errors(result.keypoints, truth).max() < 0.04
 
 
 @pytest.mark.parametrize("labelling", [1, 2, 3])
 def test_a_track_that_starts_on_the_wrong_sides_comes_back_to_them(labelling):
-    truth = _walk(45)
-    kp = _observed(truth, 0.01, seed=3)
+    truth = walk(45)
+    kp = observed(truth, 0.01, seed=3)
     kp[:8] = kp[:8][:, LABELLINGS[labelling]]  # the first frames' sides wrong, the rest right
     result = track_online(list(range(45)), kp, FPS)
-    err = _errors(result.keypoints, truth)
+    err = errors(result.keypoints, truth)
     assert np.all(err[20:] < 0.04), err.round(3)
     assert all(f < 20 for f in result.relabelled), result.relabelled  # later frames keep their own sides
 
 
 def test_a_turning_body_keeps_its_sides_online():
-    truth = _walk(60, turn_deg=360.0)  # a full turn in 2 s while walking
-    kp = _observed(truth, 0.01, seed=1)
+    truth = walk(60, turn_deg=360.0)  # a full turn in 2 s while walking
+    kp = observed(truth, 0.01, seed=1)
     kp[25] = kp[25][LABELLINGS[3]]  # one frame mid-turn with both sides swapped
     result = track_online(list(range(60)), kp, FPS)
     assert list(result.relabelled) == [25]
-    err = _errors(result.keypoints, truth)
-    mirrored = _errors(result.keypoints[:, list(MIRROR)], truth)
+    err = errors(result.keypoints, truth)
+    mirrored = errors(result.keypoints[:, list(MIRROR)], truth)
     assert err.max() < 0.04 and np.all(mirrored > err)
 
 
 def test_bones_are_measured_until_they_settle_then_held():
-    truth = _walk(90)
-    kp = _observed(truth, 0.015, seed=2)
+    truth = walk(90)
+    kp = observed(truth, 0.015, seed=2)
     rng = np.random.default_rng(3)
     for f in rng.choice(90, size=10, replace=False):  # a hand put on the knee, an elbow thrown off
         kp[f, INDEX["right_hand"], :3] = kp[f, INDEX["right_knee"], :3]
@@ -115,18 +94,18 @@ def test_bones_are_measured_until_they_settle_then_held():
     np.testing.assert_allclose(after[0, list(BONE_JOINTS)], got[list(BONE_JOINTS)], atol=1e-6)
 
 
-def test_online_costs_little_accuracy_against_offline_on_a_noisy_walk():
-    truth = _walk(60)
-    kp = _observed(truth, 0.02, seed=8)
-    offline = _errors(track(list(range(60)), kp, FPS).keypoints, truth).mean()
-    online = _errors(track_online(list(range(60)), kp, FPS).keypoints, truth).mean()
-    raw = _errors(kp, truth).mean()
+def test_online_costs_little_accuracy_against_offline_on_a_noisywalk():
+    truth = walk(60)
+    kp = observed(truth, 0.02, seed=8)
+    offline = errors(track(list(range(60)), kp, FPS).keypoints, truth).mean()
+    online = errors(track_online(list(range(60)), kp, FPS).keypoints, truth).mean()
+    raw = errors(kp, truth).mean()
     assert online < 0.8 * raw and online < offline + 0.005
 
 
 def test_a_frame_without_evidence_is_predicted_and_flagged():
-    truth = _walk(40)
-    kp = _observed(truth, 0.01, seed=4)
+    truth = walk(40)
+    kp = observed(truth, 0.01, seed=4)
     kp[20:22] = np.nan
     kp[20:22, :, 3] = 0
     result = track_online(list(range(40)), kp, FPS, online=OnlineParams(lag_s=0.0))
@@ -134,32 +113,32 @@ def test_a_frame_without_evidence_is_predicted_and_flagged():
     states = dict(zip(result.motion.frames.tolist(), result.motion.states))
     assert [states[f] for f in (19, 20, 21, 22)] == ["tracked", "filled", "filled", "tracked"]
     assert np.all(result.keypoints[20:22, :, 3] == TrackingParams().fitted_confidence)
-    assert _errors(result.keypoints[20:22], truth[20:22]).max() < 0.06
+    assert errors(result.keypoints[20:22], truth[20:22]).max() < 0.06
 
 
 def test_a_long_gap_starts_afresh_and_gives_what_the_lag_held_back():
-    truth = _walk(60)
-    kp = _observed(truth, 0.01, seed=5)
+    truth = walk(60)
+    kp = observed(truth, 0.01, seed=5)
     frames = list(range(20)) + list(range(40, 60))  # 0.67 s without frames: longer than a lost track
     result = track_online(frames, kp[frames], FPS)
     assert result.frames == frames and result.untracked == []
-    assert _errors(result.keypoints, truth[frames]).max() < 0.04
+    assert errors(result.keypoints, truth[frames]).max() < 0.04
 
 
 def test_a_lost_track_starts_again_from_the_evidence_online():
-    truth = _walk(60)
-    kp = _observed(truth, 0.01, seed=6)
+    truth = walk(60)
+    kp = observed(truth, 0.01, seed=6)
     rng = np.random.default_rng(7)
     kp[20:45, :, :3] = truth[20:45] + rng.uniform(-0.6, 0.6, size=(25, 18, 3))  # 0.8 s of nonsense
     result = track_online(list(range(60)), kp, FPS)
     assert 1 <= len(result.reinitialised) <= 2 and all(20 + 15 <= f <= 45 for f in result.reinitialised)  # lost after 0.5 s
-    err = _errors(result.keypoints, truth)
+    err = errors(result.keypoints, truth)
     assert np.median(err[:15]) < 0.02 and np.median(err[52:]) < 0.02
 
 
 def test_no_pose_until_every_bone_was_seen():
-    truth = _walk(20)
-    kp = _observed(truth, 0.01)
+    truth = walk(20)
+    kp = observed(truth, 0.01)
     kp[:4, INDEX["left_foot"]] = [np.nan, np.nan, np.nan, 0]
     kp[:4, INDEX["right_foot"]] = [np.nan, np.nan, np.nan, 0]  # no foot bone seen in the first frames
     result = track_online(list(range(20)), kp, FPS, online=OnlineParams(lag_s=0.0))
@@ -168,8 +147,8 @@ def test_no_pose_until_every_bone_was_seen():
 
 
 def test_the_medial_axis_puts_a_thrown_elbow_back_online():
-    truth = _walk(30)
-    kp = _observed(truth, 0.005, seed=9)
+    truth = walk(30)
+    kp = observed(truth, 0.005, seed=9)
     bent = list(range(30))
     kp[bent, INDEX["left_elbow"], :3] += [0.06, 0.0, 0.0]  # an elbow put outside the arm in every frame
     along = np.linspace(0, 1, 25)[:, None]
@@ -190,7 +169,7 @@ def test_bad_settings_and_frames_are_refused():
     with pytest.raises(ValueError, match="counts as lost"):
         OnlineTracker(FPS, TrackingParams(lost_after_s=0.2), OnlineParams(lag_s=0.3))
     tracker = OnlineTracker(FPS, step=2)
-    kp = _observed(_walk(3), 0.0)
+    kp = observed(walk(3), 0.0)
     tracker.update(4, kp[0])
     with pytest.raises(ValueError, match="increasing order"):
         tracker.update(4, kp[1])

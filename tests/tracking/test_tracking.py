@@ -11,46 +11,24 @@ import pytest
 
 from hullpose.body.kinematics import BONE_JOINTS, JOINT_NAMES, bone_lengths_of
 from hullpose.io.keypoints import INDEX, MIRROR
-from hullpose.synthetic import motion_pose, pose_keypoints
 from hullpose.tracking import TrackingError, TrackingParams, track
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths
 from hullpose.tracking.labels import LABELLINGS
 from hullpose.tracking.smoothing import penalty_for_cutoff, whittaker
 
-FPS = 30.0
-
-
-def _walk(frames: int, turn_deg: float = 0.0) -> np.ndarray:
-    """(F, 18, 3) a walk whose heading turns by ``turn_deg`` over the sequence."""
-    out = []
-    for f in range(frames):
-        pose = motion_pose("walk", f, FPS)
-        pose["root_yaw"] = pose.get("root_yaw", 0.0) + turn_deg * f / max(frames - 1, 1)
-        out.append(pose_keypoints(pose))
-    return np.array(out)
-
-
-def _observed(truth: np.ndarray, noise: float, seed: int = 0) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    kp = np.concatenate([truth + rng.normal(scale=noise, size=truth.shape), np.full(truth.shape[:2] + (1,), 0.9)], axis=-1)
-    return kp
-
-
-def _errors(tracked: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """(F,) mean keypoint error per frame, metres."""
-    return np.linalg.norm(tracked[..., :3] - truth, axis=-1).mean(axis=1)
+from walker_sequences import FPS, errors, observed, walk
 
 
 def test_swapped_labels_are_restored():
-    truth = _walk(45)
-    kp = _observed(truth, 0.01)
+    truth = walk(45)
+    kp = observed(truth, 0.01)
     swaps = {5: 1, 6: 1, 12: 2, 20: 3, 33: 1}  # frame -> labelling (arms, legs, both)
     for f, lab in swaps.items():
         kp[f] = kp[f][LABELLINGS[lab]]
     result = track(list(range(45)), kp, FPS)
     assert set(result.relabelled) == set(swaps)
-    assert _errors(result.keypoints, truth).max() < 0.03
-    untouched = track(list(range(45)), _observed(truth, 0.01), FPS)
+    assert errors(result.keypoints, truth).max() < 0.03
+    untouched = track(list(range(45)), observed(truth, 0.01), FPS)
     assert untouched.relabelled == {}
 
 
@@ -70,19 +48,19 @@ def test_each_labelling_swaps_what_its_name_says():
 
 
 def test_a_turning_body_keeps_its_sides():
-    truth = _walk(60, turn_deg=360.0)  # a full turn in 2 s while walking
-    kp = _observed(truth, 0.01, seed=1)
+    truth = walk(60, turn_deg=360.0)  # a full turn in 2 s while walking
+    kp = observed(truth, 0.01, seed=1)
     kp[25] = kp[25][LABELLINGS[3]]  # one frame mid-turn with both sides swapped
     result = track(list(range(60)), kp, FPS)
     assert list(result.relabelled) == [25]
-    err = _errors(result.keypoints, truth)
-    mirrored = _errors(result.keypoints[:, list(MIRROR)], truth)
+    err = errors(result.keypoints, truth)
+    mirrored = errors(result.keypoints[:, list(MIRROR)], truth)
     assert err.max() < 0.03 and np.all(mirrored > err)
 
 
 def test_bone_lengths_come_out_within_a_centimetre_despite_outliers():
-    truth = _walk(60)
-    kp = _observed(truth, 0.015, seed=2)
+    truth = walk(60)
+    kp = observed(truth, 0.015, seed=2)
     rng = np.random.default_rng(3)
     for f in rng.choice(60, size=8, replace=False):  # a hand put on the knee, an elbow thrown off
         kp[f, INDEX["right_hand"], :3] = kp[f, INDEX["right_knee"], :3]
@@ -94,12 +72,12 @@ def test_bone_lengths_come_out_within_a_centimetre_despite_outliers():
         assert abs(got[j] - true_lengths[j]) < 0.01, JOINT_NAMES[j]
     spread = bone_lengths_of(result.keypoints[..., :3]).std(axis=0)
     assert spread.max() < 1e-4  # one skeleton: every frame has the same bones
-    assert _errors(result.keypoints, truth).max() < 0.05
+    assert errors(result.keypoints, truth).max() < 0.05
 
 
 def test_missing_frames_between_tracked_ones_are_filled_and_flagged():
-    truth = _walk(40)
-    kp = _observed(truth, 0.01, seed=4)
+    truth = walk(40)
+    kp = observed(truth, 0.01, seed=4)
     kp[10:13] = np.nan
     kp[10:13, :, 3] = 0
     kp[20, INDEX["left_hand"]] = [np.nan, np.nan, np.nan, 0]  # one keypoint missing
@@ -110,12 +88,12 @@ def test_missing_frames_between_tracked_ones_are_filled_and_flagged():
     assert np.all(result.keypoints[10:13, :, 3] == TrackingParams().fitted_confidence)
     assert result.keypoints[20, INDEX["left_hand"], 3] == TrackingParams().fitted_confidence
     assert result.keypoints[21, INDEX["left_hand"], 3] == pytest.approx(0.9)
-    assert _errors(result.keypoints[10:13], truth[10:13]).max() < 0.04
+    assert errors(result.keypoints[10:13], truth[10:13]).max() < 0.04
 
 
 def test_no_pose_before_the_first_evidence():
-    truth = _walk(20)
-    kp = _observed(truth, 0.01)
+    truth = walk(20)
+    kp = observed(truth, 0.01)
     kp[:3] = np.nan
     kp[:3, :, 3] = 0
     result = track(list(range(20)), kp, FPS)
@@ -124,38 +102,38 @@ def test_no_pose_before_the_first_evidence():
 
 
 def test_a_jump_in_the_evidence_is_followed():
-    truth = _walk(60)
+    truth = walk(60)
     truth[30:] += [0.0, 1.5, 0.0]  # the evidence jumps 1.5 m and stays there
-    result = track(list(range(60)), _observed(truth, 0.01, seed=5), FPS)
-    err = _errors(result.keypoints, truth)
+    result = track(list(range(60)), observed(truth, 0.01, seed=5), FPS)
+    err = errors(result.keypoints, truth)
     assert np.median(err[:25]) < 0.02 and np.median(err[36:]) < 0.02  # back on the evidence within 0.2 s
 
 
 def test_a_lost_track_starts_again_from_the_evidence():
-    truth = _walk(60)
-    kp = _observed(truth, 0.01, seed=6)
+    truth = walk(60)
+    kp = observed(truth, 0.01, seed=6)
     rng = np.random.default_rng(7)
     kp[20:45, :, :3] = truth[20:45] + rng.uniform(-0.6, 0.6, size=(25, 18, 3))  # 0.8 s of nonsense
     result = track(list(range(60)), kp, FPS)
     assert len(result.reinitialised) == 1 and 18 <= result.reinitialised[0] <= 22
     states = dict(zip(result.motion.frames.tolist(), result.motion.states))
     assert states[result.reinitialised[0]] == "reinitialised"
-    err = _errors(result.keypoints, truth)
+    err = errors(result.keypoints, truth)
     assert np.median(err[:15]) < 0.02 and np.median(err[50:]) < 0.02
 
 
 def test_frames_with_a_step_are_tracked_on_their_own_grid():
-    truth = _walk(40)[::2]
-    result = track(list(range(0, 40, 2)), _observed(truth, 0.01), FPS)
+    truth = walk(40)[::2]
+    result = track(list(range(0, 40, 2)), observed(truth, 0.01), FPS)
     assert list(result.motion.frames) == list(range(0, 40, 2)) and result.filled == []
-    assert _errors(result.keypoints, truth).max() < 0.03
+    assert errors(result.keypoints, truth).max() < 0.03
 
 
 def test_too_little_evidence_is_a_tracking_error():
     kp = np.zeros((5, 18, 4))
     with pytest.raises(TrackingError):
         track(list(range(5)), kp, FPS)
-    one = _observed(_walk(3), 0.01)
+    one = observed(walk(3), 0.01)
     one[1:] = np.nan
     one[1:, :, 3] = 0
     with pytest.raises(TrackingError, match="fewer than 2 frames"):
@@ -180,7 +158,7 @@ def test_smoothing_response_is_one_half_at_the_cutoff():
 
 
 def test_holding_to_lengths_moves_the_weak_end():
-    truth = _walk(5)
+    truth = walk(5)
     lengths = sequence_lengths(truth)
     pose = truth.copy()
     hand, elbow = INDEX["left_hand"], INDEX["left_elbow"]
@@ -195,7 +173,7 @@ def test_holding_to_lengths_moves_the_weak_end():
 
 
 def test_a_bone_of_the_wrong_length_makes_both_its_ends_suspect_but_not_the_trunk_or_a_limb_root():
-    truth = _walk(3)
+    truth = walk(3)
     lengths = sequence_lengths(truth)
     pose = truth.copy()
     pose[0, INDEX["right_elbow"]] += [0.0, 0.0, 0.15]  # an elbow drawn up into the chest: both arm bones wrong
@@ -223,8 +201,8 @@ def test_whittaker_solves_the_penalised_least_squares_problem(n):
 def test_frames_without_ankles_track_without_warnings():
     import warnings
 
-    truth = _walk(12)
-    kp = _observed(truth, 0.005)
+    truth = walk(12)
+    kp = observed(truth, 0.005)
     kp[:4, [INDEX["left_ankle"], INDEX["right_ankle"]], 3] = 0.0  # both ankles lost in the first frames
     kp[:4, [INDEX["left_ankle"], INDEX["right_ankle"]], :3] = np.nan
     with warnings.catch_warnings():

@@ -87,7 +87,8 @@ class OnlineTracker:
 
     ``fps``: frames per second of the frame numbers (None: 30); ``step``: the frame numbers' step
     between samples (a run of every other frame: 2). Feed frames with :meth:`update` in increasing
-    order; call :meth:`finish` at the end for the frames a lag still holds back.
+    order; call :meth:`finish` at the end for the frames a lag still holds back. Every given frame is
+    kept for :meth:`result` (~2 KB a frame: about 230 MB an hour at 30 fps).
     """
 
     def __init__(self, fps: float | None, params: TrackingParams = TrackingParams(), online: OnlineParams = OnlineParams(), *, step: int = 1) -> None:
@@ -113,7 +114,6 @@ class OnlineTracker:
         self._last_raw: np.ndarray | None = None  # that frame's keypoints as found
         self._out: list[TrackedFrame] = []
         self._poses: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # frame -> (root, rotations)
-        self._pose_lengths: dict[int, np.ndarray] = {}
         self.relabelled: dict[int, str] = {}
 
     @property
