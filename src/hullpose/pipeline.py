@@ -44,7 +44,7 @@ from hullpose.io.runlog import (
 from hullpose.io.skeleton_file import write_skeleton
 from hullpose.tracking import Tracked, TrackingError, TrackingParams
 from hullpose.tracking import track as track_sequence
-from hullpose.tracking.online import OnlineParams, OnlineTracker
+from hullpose.tracking.online import OnlineParams, OnlineTracker, frame_step
 from hullpose.hull.silhouettes import (
     AdaptiveBackground,
     RaggedParams,
@@ -630,9 +630,7 @@ class _LiveTrack:
     """The online tracker fed each frame's result as it arrives; a fault stops it, not the run."""
 
     def __init__(self, capture: Capture, params: TrackingParams, online: OnlineParams, frames: list[int]) -> None:
-        steps = np.diff(frames)
-        step = int(np.gcd.reduce(steps)) if len(steps) else 1
-        self.tracker = OnlineTracker(capture.fps, params, online, step=max(step, 1))
+        self.tracker = OnlineTracker(capture.fps, params, online, step=frame_step(frames))
         self.failure = ""
 
     def feed(self, res: FrameResult) -> None:

@@ -1,4 +1,5 @@
 """Online tracking: causal, sides kept, bones measured then held, gaps predicted, lost tracks restarted.
+(A full turn is tested with the offline tracker, in ``test_tracking.py``.)
 
 Sequences are the ground-truth keypoints of the package's synthetic walker, with noise and the per-frame
 method's typical failures added by hand (as in ``test_tracking.py``).
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 
 from hullpose.body.kinematics import BONE_JOINTS, JOINT_NAMES, bone_lengths_of
-from hullpose.io.keypoints import INDEX, MIRROR
+from hullpose.io.keypoints import INDEX
 from hullpose.tracking import TrackingParams, track
 from hullpose.tracking.labels import LABELLINGS
 from hullpose.tracking.online import OnlineParams, OnlineTracker, track_online
@@ -64,17 +65,6 @@ def test_a_track_that_starts_on_the_wrong_sides_comes_back_to_them(labelling):
     err = errors(result.keypoints, truth)
     assert np.all(err[20:] < 0.04), err.round(3)
     assert all(f < 20 for f in result.relabelled), result.relabelled  # later frames keep their own sides
-
-
-def test_a_turning_body_keeps_its_sides_online():
-    truth = walk(60, turn_deg=360.0)  # a full turn in 2 s while walking
-    kp = observed(truth, 0.01, seed=1)
-    kp[25] = kp[25][LABELLINGS[3]]  # one frame mid-turn with both sides swapped
-    result = track_online(list(range(60)), kp, FPS)
-    assert list(result.relabelled) == [25]
-    err = errors(result.keypoints, truth)
-    mirrored = errors(result.keypoints[:, list(MIRROR)], truth)
-    assert err.max() < 0.04 and np.all(mirrored > err)
 
 
 def test_bones_are_measured_until_they_settle_then_held():

@@ -14,6 +14,7 @@ from hullpose.io.keypoints import INDEX, MIRROR
 from hullpose.tracking import TrackingError, TrackingParams, track
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths
 from hullpose.tracking.labels import LABELLINGS
+from hullpose.tracking.online import track_online
 from hullpose.tracking.smoothing import penalty_for_cutoff, whittaker
 
 from walker_sequences import FPS, errors, observed, walk
@@ -47,15 +48,16 @@ def test_each_labelling_swaps_what_its_name_says():
             np.testing.assert_array_equal(LABELLINGS[i][LABELLINGS[i ^ j]], LABELLINGS[j])
 
 
-def test_a_turning_body_keeps_its_sides():
+@pytest.mark.parametrize("tracker, worst", [(track, 0.03), (track_online, 0.04)], ids=["offline", "online"])
+def test_a_turning_body_keeps_its_sides(tracker, worst):
     truth = walk(60, turn_deg=360.0)  # a full turn in 2 s while walking
     kp = observed(truth, 0.01, seed=1)
     kp[25] = kp[25][LABELLINGS[3]]  # one frame mid-turn with both sides swapped
-    result = track(list(range(60)), kp, FPS)
+    result = tracker(list(range(60)), kp, FPS)
     assert list(result.relabelled) == [25]
     err = errors(result.keypoints, truth)
     mirrored = errors(result.keypoints[:, list(MIRROR)], truth)
-    assert err.max() < 0.03 and np.all(mirrored > err)
+    assert err.max() < worst and np.all(mirrored > err)
 
 
 def test_bone_lengths_come_out_within_a_centimetre_despite_outliers():

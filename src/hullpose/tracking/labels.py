@@ -45,7 +45,7 @@ LABELLINGS: np.ndarray = _labellings()
 LABELLING_NAMES: tuple[str, ...] = ("as found", "arms swapped", "legs swapped", "arms and legs swapped")
 
 
-def _steps(points: np.ndarray) -> np.ndarray:
+def step_costs(points: np.ndarray) -> np.ndarray:
     """(F-1, P, P) mean distance of the keypoints between frame f (labelling p) and f+1 (labelling q).
 
     ``points`` (F, K, 3) has NaN where a keypoint is missing; pairs with no keypoint in common cost 0."""
@@ -54,6 +54,20 @@ def _steps(points: np.ndarray) -> np.ndarray:
     seen = np.isfinite(d)
     n = seen.sum(axis=-1)
     return np.where(n > 0, np.where(seen, d, 0).sum(axis=-1) / np.maximum(n, 1), 0.0)
+
+
+def swap_prior(swap_cost: float) -> np.ndarray:
+    """(P,) what each labelling of a frame costs on its own: 0 as found, ``swap_cost`` for any swap."""
+    return np.where(np.arange(len(LABELLINGS)) == 0, 0.0, swap_cost)
+
+
+def forward_step(cost: np.ndarray, steps: np.ndarray, prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One step of the Viterbi forward pass: from (P,) ``cost`` of the frame before's labellings and the
+    (P, P) ``steps`` to this frame's (:func:`step_costs`), this frame's (P,) costs and, per labelling, the
+    best labelling of the frame before."""
+    total = cost[:, None] + steps  # (from, to)
+    back = np.argmin(total, axis=0)
+    return total[back, np.arange(len(LABELLINGS))] + prior, back
 
 
 def consistent_labels(points: np.ndarray, swap_cost: float) -> np.ndarray:
@@ -70,14 +84,12 @@ def consistent_labels(points: np.ndarray, swap_cost: float) -> np.ndarray:
     f = len(points)
     if f == 0:
         return np.zeros(0, int)
-    prior = np.where(np.arange(len(LABELLINGS)) == 0, 0.0, swap_cost)
-    steps = _steps(np.asarray(points, float)) if f > 1 else np.zeros((0, 4, 4))
+    prior = swap_prior(swap_cost)
+    steps = step_costs(np.asarray(points, float)) if f > 1 else np.zeros((0, 4, 4))
     cost = prior.copy()
     back = np.zeros((f, len(LABELLINGS)), int)
     for t in range(1, f):
-        total = cost[:, None] + steps[t - 1]  # (from, to)
-        back[t] = np.argmin(total, axis=0)
-        cost = total[back[t], np.arange(len(LABELLINGS))] + prior
+        cost, back[t] = forward_step(cost, steps[t - 1], prior)
     path = np.empty(f, int)
     path[-1] = int(np.argmin(cost))
     for t in range(f - 1, 0, -1):

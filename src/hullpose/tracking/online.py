@@ -35,9 +35,9 @@ from hullpose.body.kinematics import Skeleton, forward_kinematics, inverse_kinem
 from hullpose.hull.sketch import HullSketch
 from hullpose.io.skeleton_file import Motion
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
-from hullpose.tracking.labels import LABELLING_NAMES, LABELLINGS
-from hullpose.tracking.smoothing import penalty_for_cutoff, smooth_keypoints
-from hullpose.tracking.track import DEFAULT_FPS, WEAK_EVIDENCE, Tracked, TrackingParams, hull_evidence, rough_size
+from hullpose.tracking.labels import LABELLING_NAMES, LABELLINGS, forward_step, step_costs, swap_prior
+from hullpose.tracking.smoothing import kept_half, penalty_for_cutoff, smooth_keypoints
+from hullpose.tracking.track import DEFAULT_FPS, WEAK_EVIDENCE, Tracked, TrackingParams, hull_evidence, rejected_frames, rough_size
 
 
 @dataclass(frozen=True)
@@ -179,7 +179,7 @@ class OnlineTracker:
     # -- the steps ---------------------------------------------------------------------------------------
 
     def _append(self, frame: int, keypoints: np.ndarray | None, medial: np.ndarray | None) -> None:
-        """The new frame's evidence, labelled against the last frame's, at the end of the window."""
+        """The new frame's evidence at the end of the window, the window's labels along the best path."""
         points, conf = np.full((18, 3), np.nan), np.zeros(18)
         if keypoints is not None:
             kp = np.asarray(keypoints, float)
@@ -199,16 +199,11 @@ class OnlineTracker:
         """One forward Viterbi step over the new frame's labellings (:func:`~hullpose.tracking.labels.consistent_labels`)."""
         raw = row.points
         size = stature_of(self._lengths) if self._lengths is not None else rough_size(np.stack([r.points for r in self._rows] + [raw]))
-        prior = np.where(np.arange(len(LABELLINGS)) == 0, 0.0, self.params.swap_cost * size)
+        prior = swap_prior(self.params.swap_cost * size)
         if self._label_cost is None or self._last_raw is None:
             cost, back = prior, np.zeros(len(LABELLINGS), int)
         else:
-            d = np.linalg.norm(self._last_raw[LABELLINGS][:, None] - raw[LABELLINGS][None], axis=-1)  # (P, P, K)
-            seen = np.isfinite(d)
-            steps = np.where(seen, d, 0).sum(axis=-1) / np.maximum(seen.sum(axis=-1), 1)
-            total = self._label_cost[:, None] + steps  # (from, to)
-            back = np.argmin(total, axis=0)
-            cost = total[back, np.arange(len(LABELLINGS))] + prior
+            cost, back = forward_step(self._label_cost, step_costs(np.stack([self._last_raw, raw]))[0], prior)
         self._label_cost, self._last_raw = cost - cost.min(), raw
         row.back = back
 
@@ -246,17 +241,14 @@ class OnlineTracker:
             self._pool = []
         return pooled
 
-    def _window_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(W, K, 3) points, (W, K) confidences and (W, K) evidence weights of the window."""
+    def _smooth(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The window smoothed: (W, K, 3) positions, (W, K) final weights and the (W, K) evidence weights
+        they started from (confidences, times :data:`~hullpose.tracking.track.WEAK_EVIDENCE` for a wrong bone)."""
         pts = np.stack([r.points for r in self._rows])
         conf = np.stack([r.conf for r in self._rows])
         stature = stature_of(self._lengths)
-        wrong = length_outliers(pts, self._lengths, self.params.length_tolerance * stature)
-        return pts, conf, conf * np.where(wrong, WEAK_EVIDENCE, 1.0)
-
-    def _smooth(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        pts, conf, evidence = self._window_arrays()
-        sm, w = smooth_keypoints(pts, evidence, self._lam, stature_of(self._lengths) * self.params.outlier_scale)
+        evidence = conf * np.where(length_outliers(pts, self._lengths, self.params.length_tolerance * stature), WEAK_EVIDENCE, 1.0)
+        sm, w = smooth_keypoints(pts, evidence, self._lam, stature * self.params.outlier_scale)
         return sm, w, evidence
 
     def _track_newest(self, hull: HullSketch | None, pooled: bool) -> None:
@@ -271,11 +263,11 @@ class OnlineTracker:
             self._since_restart = 0
             sm, w, evidence = self._smooth()
         newest = self._rows[-1]
-        trusted = (w >= 0.5 * np.maximum(evidence, 1e-12)) & (evidence > 0)
+        trusted = kept_half(w, evidence)
         if np.isfinite(sm[-1]).all() and (newest.medial is not None or hull is not None):
             self._refine_on_hull(sm[-1], w[-1], trusted[-1], hull)
             sm, w, evidence = self._smooth()
-            trusted = (w >= 0.5 * np.maximum(evidence, 1e-12)) & (evidence > 0)
+            trusted = kept_half(w, evidence)
         newest.anchor = newest.anchor | trusted[-1]
         if pooled and not self._settled:  # the bones are measured on the refined evidence, where it was trusted
             self._pool[-1] = (newest.points, trusted[-1] | (newest.conf == 0))
@@ -284,9 +276,7 @@ class OnlineTracker:
     def _lost_from(self, weights: np.ndarray, evidence: np.ndarray) -> int | None:
         """The first row of a stretch of rejected evidence reaching the newest frame and longer than
         ``lost_after_s`` (a few frames that happen to agree do not end it), or None."""
-        has = evidence.sum(axis=1) > 0
-        kept = np.where(has, weights.sum(axis=1) / np.maximum(evidence.sum(axis=1), 1e-12), 1.0)
-        rejected = has & (kept < self.params.rejected_below)
+        has, rejected = rejected_frames(weights, evidence, self.params.rejected_below)
         if not rejected[-1]:
             return None
         start, accepted = len(rejected) - 1, 0
@@ -325,14 +315,18 @@ class OnlineTracker:
         root, rot = inverse_kinematics(held)
         kp = np.empty((18, 4))
         kp[:, :3] = joint_keypoints(forward_kinematics(Skeleton(self._lengths), root, rot)[0])[0]
-        trusted = (w[i] >= 0.5 * np.maximum(row.conf, 1e-12)) & (row.conf > 0)
-        kp[:, 3] = np.where(trusted, row.conf, self.params.fitted_confidence)
+        kp[:, 3] = np.where(kept_half(w[i], row.conf), row.conf, self.params.fitted_confidence)
         row.pose = kp[:, :3].copy()  # where the next frame's limb-end search starts
         self._poses[row.frame] = (root[0], rot[0])
         if row.label:
             self.relabelled[row.frame] = LABELLING_NAMES[row.label]
         state = "reinitialised" if row.reinitialised else "tracked" if row.conf.any() else "filled"
         return TrackedFrame(row.frame, kp, state)
+
+
+def frame_step(frames: list[int]) -> int:
+    """The step between the frame numbers of a run (their greatest common difference; 1 for one frame)."""
+    return max(int(np.gcd.reduce(np.diff(frames))), 1) if len(frames) > 1 else 1
 
 
 def _no_pose() -> np.ndarray:
@@ -354,9 +348,7 @@ def track_online(
     """A recorded sequence (as :func:`~hullpose.tracking.track` takes it) tracked online, frame by frame:
     what a live run would have given."""
     frames = [int(f) for f in frames]
-    steps = np.diff(frames)
-    step = int(np.gcd.reduce(steps)) if len(steps) else 1
-    tracker = OnlineTracker(fps, params, online, step=max(step, 1))
+    tracker = OnlineTracker(fps, params, online, step=frame_step(frames))
     for i, f in enumerate(frames):
         tracker.update(f, keypoints[i], medial[i] if medial is not None else None, hulls[i] if hulls is not None else None)
     tracker.finish()

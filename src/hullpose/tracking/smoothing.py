@@ -142,6 +142,12 @@ def robust_smooth(y: np.ndarray, weights: np.ndarray, lam: float, scale: float, 
     return _robust_kernel(yy, w0, float(lam), float(scale), iterations, *_second_difference_gram(len(y)))
 
 
+def kept_half(weights: np.ndarray, prior: np.ndarray) -> np.ndarray:
+    """Where a robust fit kept at least half of a sample's ``prior`` weight (and it had some): the
+    evidence the track trusts."""
+    return (weights >= 0.5 * np.maximum(prior, 1e-12)) & (prior > 0)
+
+
 def smooth_keypoints(points: np.ndarray, evidence: np.ndarray, lam: float, scale: float) -> tuple[np.ndarray, np.ndarray]:
     """Every keypoint's trajectory robustly smoothed (:func:`robust_smooth`): ``points`` (F, K, 3) with
     prior weights ``evidence`` (F, K) give (F, K, 3) positions and (F, K) final weights."""

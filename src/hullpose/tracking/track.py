@@ -33,7 +33,7 @@ from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_l
 from hullpose.tracking.labels import LABELLING_NAMES, apply_labels, consistent_labels
 from hullpose.tracking.hull_fit import elbows_inside_hull
 from hullpose.tracking.medial_fit import fit_to_medial_axis, search_limb_ends
-from hullpose.tracking.smoothing import penalty_for_cutoff, smooth_keypoints
+from hullpose.tracking.smoothing import kept_half, penalty_for_cutoff, smooth_keypoints
 
 #: Frame rate assumed for the smoothing when a capture does not say its own.
 DEFAULT_FPS = 30.0
@@ -277,7 +277,7 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
     out = np.full((grid.length, 18, 4), np.nan)
     out[..., 3] = 0.0
     out[posed, :, :3] = joint_keypoints(forward_kinematics(Skeleton(lengths), root, rot)[0])
-    trusted = (weights >= 0.5 * np.maximum(conf, 1e-12)) & (conf > 0)
+    trusted = kept_half(weights, conf)
     out[posed, :, 3] = np.where(trusted, conf, params.fitted_confidence)[posed]
     return _Fit(lengths, out, posed, states, root, rot, trusted)
 
@@ -307,14 +307,20 @@ def rough_size(points: np.ndarray) -> float:
     return rough if rough > 0 else 1.0
 
 
+def rejected_frames(weights: np.ndarray, evidence: np.ndarray, below: float) -> tuple[np.ndarray, np.ndarray]:
+    """(F,) which frames have evidence, and which of those a robust fit rejected: its final ``weights``
+    (F, K) keep less than ``below`` of the frame's ``evidence`` weight (F, K) in all."""
+    has = evidence.sum(axis=1) > 0
+    kept = np.where(has, weights.sum(axis=1) / np.maximum(evidence.sum(axis=1), 1e-12), 1.0)
+    return has, has & (kept < below)
+
+
 def _segments(evidence: np.ndarray, weights: np.ndarray, rate: float, params: TrackingParams) -> tuple[list[tuple[int, int]], np.ndarray]:
     """Stretches of the timeline tracked on their own, split where the evidence was rejected for longer
     than ``lost_after_s`` (the track is lost there and starts again from the evidence), from the final
     ``weights`` of a first pass over the whole timeline (``rate``: its samples per second); and (F, K) how
     far that pass trusted each keypoint's evidence (1 = fully)."""
-    has = evidence.sum(axis=1) > 0
-    kept = np.where(has, weights.sum(axis=1) / np.maximum(evidence.sum(axis=1), 1e-12), 1.0)
-    rejected = has & (kept < params.rejected_below)
+    _, rejected = rejected_frames(weights, evidence, params.rejected_below)
     gap = max(1, int(round(0.1 * rate)))  # a few frames that happen to agree do not end a lost stretch
     rejected = binary_closing(np.pad(rejected, gap + 1), np.ones(2 * gap + 1, bool))[gap + 1 : -gap - 1]
     longest = max(2, int(round(params.lost_after_s * rate)))
