@@ -157,6 +157,35 @@ def test_a_shoulder_is_not_pulled_forward_by_its_arm_held_out_in_front():
     assert right[0] > 5 and left[0] < -5  # on the person's own sides
 
 
+def _cylinder(a: np.ndarray, b: np.ndarray, radius: float) -> np.ndarray:
+    """The integer points within ``radius`` of the segment ``a`` -> ``b``."""
+    lo, hi = np.floor(np.minimum(a, b) - radius), np.ceil(np.maximum(a, b) + radius)
+    box = np.stack(np.meshgrid(*[np.arange(lo[i], hi[i] + 1) for i in range(3)], indexing="ij"), -1).reshape(-1, 3)
+    u = np.clip((box - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+    return box[np.linalg.norm(box - a - u[:, None] * (b - a), axis=1) <= radius]
+
+
+def test_a_shoulder_is_not_pulled_forward_by_its_upper_arm_raised_before_it():
+    """An upper arm raised forward and out from the right shoulder crosses the shoulder's section: with
+    the elbow found on the arm, that arm's points do not pull the joint forward; a hanging elbow, near the
+    trunk, changes nothing."""
+    from hullpose.body.trunk import shoulders
+
+    H = 200.0
+    g = np.stack(np.meshgrid(np.arange(-31, 32), np.arange(-16, 17), np.arange(140, 154), indexing="ij"), -1).reshape(-1, 3).astype(float)
+    torso = g[(g[:, 0] / 31.0) ** 2 + (g[:, 1] / 15.0) ** 2 <= 1]  # the chest at shoulder height, mid-depth at y = 0
+    elbow = np.array([60.0, 24.0, 146.0])  # 0.32 H from the trunk's axis
+    sub = np.unique(np.concatenate([torso, _cylinder(np.array([22.0, 0.0, 146.0]), elbow, 9.0)]), axis=0)
+    neck, pelvis, right = np.array([0.0, 0, 160]), np.array([0.0, 0, 100]), np.array([1.0, 0, 0])
+    hanging = np.array([-28.0, 0.0, 100.0])  # 0.14 H from the axis
+    _, pulled = shoulders(sub, neck, pelvis, right, H)
+    left, kept = shoulders(sub, neck, pelvis, right, H, (hanging, elbow))
+    assert pulled[1] > 0.025 * H  # the arm's points pull the joint forward...
+    assert abs(kept[1]) < 0.01 * H  # ...unless its upper arm is left out
+    assert kept[0] == pytest.approx(pulled[0])  # the lateral place is the section's edge either way
+    np.testing.assert_allclose(left, shoulders(sub, neck, pelvis, right, H)[0])
+
+
 def test_an_elbow_is_not_taken_at_the_turn_of_the_arm_into_the_torso():
     """An arm hanging straight whose branch turns into the torso a little above the elbow's expected
     place: the elbow goes where the proportions put it, not to that turn."""

@@ -165,9 +165,11 @@ def _label(ev: Evidence, est: Estimate, head, feet: list, hands: list, pelvis) -
 
 def _place_shoulders(est: Estimate, sub: np.ndarray, trunk: Trunk, right: np.ndarray, H: float, confidence: float) -> None:
     """Shoulders from the torso's cross-section (see :func:`~hullpose.body.trunk.shoulders`), when it has one,
-    across the shoulder girdle's own direction (:func:`~hullpose.body.trunk.shoulder_lateral`)."""
+    across the shoulder girdle's own direction (:func:`~hullpose.body.trunk.shoulder_lateral`), without
+    the upper arms of the elbows found."""
     across = shoulder_lateral(sub, est["neck"], trunk.pelvis, right, H)
-    found = shoulders(sub, est["neck"], trunk.pelvis, across, H)
+    elbows = tuple(est[f"{side}_elbow"] if est.found(f"{side}_elbow") else None for side in ("left", "right"))
+    found = shoulders(sub, est["neck"], trunk.pelvis, across, H, elbows)
     if found is not None:
         for side, p in zip(("left", "right"), found):
             est.set(f"{side}_shoulder", p, 0.7 * confidence)

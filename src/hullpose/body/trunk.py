@@ -28,6 +28,15 @@ SHOULDER_HALF_WIDTH = 0.135
 #: margin).
 SHOULDER_INSET = 0.03
 SHOULDER_HALF_DEPTH = 0.08
+#: An elbow farther than this from the trunk's axis holds its arm away from the body (the shoulder's
+#: half-width and a limb's thickness): that upper arm is left out of the shoulder's section, in
+#: :data:`UPPER_ARM_PASSES` passes (each from the shoulder the last one found), beyond this share of
+#: the way from the shoulder and within this radius of it (fractions of stature; the upper arm's
+#: girth, ~0.17 H, over pi, and a margin).
+ARM_AWAY = 0.17
+UPPER_ARM_PASSES = 3
+UPPER_ARM_FROM = 0.35
+UPPER_ARM_RADIUS = 0.05
 #: The pelvis's cross-section for :func:`centre_front_to_back`: a slab this thick (fraction of stature,
 #: either side of the hips' midpoint), between the two hip joints, and at most this far in front of or
 #: behind the midpoint (the hip's depth is about 0.2 H: the hull there, not a hand held before it).
@@ -115,7 +124,7 @@ def head_centre(sub: np.ndarray, neck: np.ndarray, top: np.ndarray, H: float) ->
     return top, 0.5
 
 
-def shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.ndarray, H: float):
+def shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.ndarray, H: float, elbows: tuple = (None, None)):
     """Left and right shoulder-joint centres from the hull's cross-section at shoulder height.
 
     An arm hanging by the body merges with the torso in the hull, so its branch leaves the arm near the
@@ -123,7 +132,9 @@ def shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.n
     (pelvis -> neck) at the shoulder joints' height; on each side the joint lies a deltoid's thickness
     inside the section's outer edge (capped at the shoulder's half-width, for arms held out sideways), at
     the median depth of the section's outer part on that side, leaving out what lies beyond the chest's
-    front or back. Returns None when the slab is empty.
+    front or back, and the upper arm of an arm held away from the body (``elbows``: the left and right
+    elbows found on the arms' branches, or None; see :func:`_without_upper_arm`). Returns None when the
+    slab is empty.
     """
     t = neck - pelvis
     if np.linalg.norm(t) < 1e-9:
@@ -144,17 +155,40 @@ def shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.n
     inner = slab & (np.abs(x) < 0.5 * min(edge_all, SHOULDER_HALF_WIDTH * H))
     torso_depth = float(np.median(y[inner])) if inner.any() else 0.0
     out = []
-    for sign in (-1.0, 1.0):  # the person's left is -right
+    for sign, elbow in zip((-1.0, 1.0), elbows):  # the person's left is -right
         side = slab & (sign * x > 0)
         if side.sum() < 5:
             return None
-        out.append(_shoulder(centre, x, y, side, sign, torso_depth, H, rp, fp))
+        shoulder = _shoulder(centre, x, y, side, sign, torso_depth, H, rp, fp)
+        if elbow is not None and np.linalg.norm((elbow - centre) - ((elbow - centre) @ t) * t) > ARM_AWAY * H:
+            for _ in range(UPPER_ARM_PASSES):
+                kept = side & _without_upper_arm(rel + centre, shoulder, np.asarray(elbow, float), H)
+                if kept.sum() < 5:
+                    break
+                shoulder = _shoulder(centre, x, y, kept, sign, torso_depth, H, rp, fp, lateral_from=side)
+        out.append(shoulder)
     return out
 
 
-def _shoulder(centre, x, y, side, sign: float, torso_depth: float, H: float, rp, fp) -> np.ndarray:
-    """One shoulder of the section around ``centre``: inset from its outer edge, at its outer part's depth."""
-    edge = min(float(np.percentile(sign * x[side], 98)), SHOULDER_HALF_WIDTH * H)
+def _without_upper_arm(points: np.ndarray, shoulder: np.ndarray, elbow: np.ndarray, H: float) -> np.ndarray:
+    """(N,) True for the ``points`` farther than an upper arm's radius (:data:`UPPER_ARM_RADIUS` H) from the
+    upper arm's outer part: the segment from :data:`UPPER_ARM_FROM` of the way from ``shoulder`` to
+    ``elbow`` on. An arm held forward or raised crosses the shoulder's section: its points, in front of
+    the joint, pulled the joint's depth forward (40-45 mm on a wave, arms raised before the body). The
+    part next to the joint stays: that is the shoulder itself."""
+    bone = elbow - shoulder
+    length2 = float(bone @ bone)
+    if length2 < 1e-12:
+        return np.ones(len(points), bool)
+    rel = points - shoulder
+    u = np.clip((rel @ bone) / length2, UPPER_ARM_FROM, 1.0)
+    return np.linalg.norm(rel - u[:, None] * bone, axis=1) > UPPER_ARM_RADIUS * H
+
+
+def _shoulder(centre, x, y, side, sign: float, torso_depth: float, H: float, rp, fp, lateral_from: np.ndarray | None = None) -> np.ndarray:
+    """One shoulder of the section around ``centre``: inset from its outer edge, at its outer part's depth
+    (the edge of the points ``lateral_from``, when given, else of ``side``)."""
+    edge = min(float(np.percentile(sign * x[side if lateral_from is None else lateral_from], 98)), SHOULDER_HALF_WIDTH * H)
     lateral = max(edge - SHOULDER_INSET * H, 0.0)
     # the section's depth on that side, from its outer half but not from what lies beyond the chest's
     # front or back (an arm held forward at shoulder height, waving, is no shoulder)
