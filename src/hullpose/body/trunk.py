@@ -31,8 +31,8 @@ SHOULDER_HALF_DEPTH = 0.08
 #: An elbow farther than this from the trunk's axis holds its arm away from the body (the shoulder's
 #: half-width and a limb's thickness): that upper arm is left out of the shoulder's section, in
 #: :data:`UPPER_ARM_PASSES` passes (each from the shoulder the last one found), beyond this share of
-#: the way from the shoulder and within this radius of it (fractions of stature; the upper arm's
-#: girth, ~0.17 H, over pi, and a margin).
+#: the way from the shoulder and within this radius of it (fractions of stature: about the upper arm's
+#: diameter, its girth of ~0.17 H over pi, so its radius and a margin).
 ARM_AWAY = 0.17
 UPPER_ARM_PASSES = 3
 UPPER_ARM_FROM = 0.35
