@@ -44,6 +44,24 @@ def test_each_pose_is_given_after_its_lag_and_finish_gives_the_rest():
     assert result.summary()["online"] == {"lag_s": 0.1}
 
 
+def test_without_a_history_the_same_poses_come_and_memory_stays_bounded():
+    """A live session that keeps no history gives the very poses a recording one does, holds only the
+    last few given frames whatever its length, and says so when asked for the whole result."""
+    truth = walk(90)
+    kp = observed(truth, 0.01)
+    kept, bounded = OnlineTracker(FPS), OnlineTracker(FPS, history=False)
+    for f in range(90):
+        a, b = kept.update(f, kp[f]), bounded.update(f, kp[f])
+        assert [o.frame for o in a] == [o.frame for o in b]
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(x.keypoints, y.keypoints)
+        assert len(bounded._out) <= bounded._lag + 1 and not bounded._poses
+    assert [o.frame for o in kept.finish()] == [o.frame for o in bounded.finish()] == [87, 88, 89]
+    assert len(kept.result().frames) == 90
+    with pytest.raises(ValueError, match="no history"):
+        bounded.result()
+
+
 @pytest.mark.parametrize("lag_s", [0.0, 0.1])
 def test_swapped_labels_are_restored_online(lag_s):
     truth = walk(45)

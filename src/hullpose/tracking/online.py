@@ -26,6 +26,7 @@ well: less jitter for that much latency. Axis legend: W window rows, K = 18 keyp
 from __future__ import annotations
 
 import contextlib
+from collections import deque
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -88,10 +89,14 @@ class OnlineTracker:
     ``fps``: frames per second of the frame numbers (None: 30); ``step``: the frame numbers' step
     between samples (a run of every other frame: 2). Feed frames with :meth:`update` in increasing
     order; call :meth:`finish` at the end for the frames a lag still holds back. Every given frame is
-    kept for :meth:`result` (~2 KB a frame: about 230 MB an hour at 30 fps).
+    kept for :meth:`result` (~2 KB a frame: about 230 MB an hour at 30 fps); with ``history=False`` none
+    is, and memory stays bounded however long a live session runs (the frames are only returned by
+    :meth:`update` and :meth:`finish`).
     """
 
-    def __init__(self, fps: float | None, params: TrackingParams = TrackingParams(), online: OnlineParams = OnlineParams(), *, step: int = 1) -> None:
+    def __init__(
+        self, fps: float | None, params: TrackingParams = TrackingParams(), online: OnlineParams = OnlineParams(), *, step: int = 1, history: bool = True
+    ) -> None:
         if step < 1:
             raise ValueError(f"the frame step must be at least 1, got {step}")
         if online.lag_s >= params.lost_after_s:
@@ -112,8 +117,10 @@ class OnlineTracker:
         self._since_restart = 0  # frames since the window last restarted
         self._label_cost: np.ndarray | None = None  # (P,) the forward Viterbi cost of each labelling of the last frame with evidence
         self._last_raw: np.ndarray | None = None  # that frame's keypoints as found
-        self._out: list[TrackedFrame] = []
-        self._poses: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # frame -> (root, rotations)
+        self._history = history
+        # the given frames: all of them, or without a history the last few (what finish needs)
+        self._out: list[TrackedFrame] | deque[TrackedFrame] = [] if history else deque(maxlen=self._lag + 1)
+        self._poses: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # frame -> (root, rotations), with a history
         self.relabelled: dict[int, str] = {}
 
     @property
@@ -148,14 +155,16 @@ class OnlineTracker:
 
     def finish(self) -> list[TrackedFrame]:
         """The frames a lag held back, from the last window's fit."""
-        given = {o.frame for o in self._out[-self._lag - 1 :]} if self._out else set()
+        given = {o.frame for o in list(self._out)[-self._lag - 1 :]}
         due = [self._give(i) for i in range(max(0, len(self._rows) - self._lag), len(self._rows)) if self._rows[i].frame not in given]
         self._out.extend(due)
         return due
 
     def result(self) -> Tracked:
         """Everything given so far as a :class:`~hullpose.tracking.Tracked` (keypoints as given; the motion
-        of the posed frames on the final bones)."""
+        of the posed frames on the final bones). Raises ValueError for a tracker made with ``history=False``."""
+        if not self._history:
+            raise ValueError("this online tracker keeps no history (history=False): take each frame from update() and finish()")
         frames = [o.frame for o in self._out]
         posed = [o for o in self._out if o.frame in self._poses]
         lengths = self._lengths if self._lengths is not None else np.zeros(20)
@@ -317,7 +326,8 @@ class OnlineTracker:
         kp[:, :3] = joint_keypoints(forward_kinematics(Skeleton(self._lengths), root, rot)[0])[0]
         kp[:, 3] = np.where(kept_half(w[i], row.conf), row.conf, self.params.fitted_confidence)
         row.pose = kp[:, :3].copy()  # where the next frame's limb-end search starts
-        self._poses[row.frame] = (root[0], rot[0])
+        if self._history:
+            self._poses[row.frame] = (root[0], rot[0])
         if row.label:
             self.relabelled[row.frame] = LABELLING_NAMES[row.label]
         state = "reinitialised" if row.reinitialised else "tracked" if row.conf.any() else "filled"
