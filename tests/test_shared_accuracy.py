@@ -59,3 +59,13 @@ def test_only_ragged_masks_are_closed(reconstructors):
     clean, _ = _frame(reconstructors, "walk", 0)
     assert any(n.startswith("ragged silhouettes closed") for n in noisy.notes)
     assert not any(n.startswith("ragged") for n in clean.notes)
+
+
+@pytest.mark.parametrize("name,frame", [("wave_video", 4), ("wave_video", 36), ("raise_hands_rgb", 25)])
+def test_shoulders_are_not_pulled_forward_by_raised_arms(reconstructors, name, frame):
+    """Arms raised before the body cross the shoulders' section: measured 48-60 mm off when their points
+    counted, 14-34 mm with the upper arms left out."""
+    result, gt = _frame(reconstructors, name, frame)
+    for side in ("left_shoulder", "right_shoulder"):
+        err = np.linalg.norm(result.keypoints[INDEX[side], :3] - gt[INDEX[side], :3]) * 1000
+        assert err < 42, f"{side}: {err:.0f} mm"
