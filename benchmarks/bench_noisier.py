@@ -9,7 +9,7 @@ reconstructed from those masks and tracked, as ``hullpose run`` does. Prints, pe
 the masks' roughness, the closing radius the pipeline chose, and per frame against tracked the MPJPE,
 frames over 100 mm and presence.
 
-    python benchmarks/bench_noisier.py [--captures squat,kick] [--levels 1,2]
+    python benchmarks/bench_noisier.py [--captures squat,kick] [--levels 1,2] [--notch-percentile 98]
 """
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ from scipy import ndimage as ndi
 
 from bench_tracking import SHARED, ground_truth, per_frame  # the same per-frame run and ground truth as the tracking benchmark
 from hullpose.evaluation import evaluate_arrays
-from hullpose.hull.silhouettes import boundary_roughness
+from hullpose.hull.silhouettes import RaggedParams, boundary_roughness
+from hullpose.pipeline import PipelineOptions
 from hullpose.tracking import track
 
 #: Share of the boundary cells flipped.
@@ -78,9 +79,9 @@ def noisy_copy(root: Path, dst: Path, level: float) -> float:
         return float(statistics.median(pool.map(_noisy_mask, jobs, chunksize=8)))
 
 
-def measure(root: Path) -> tuple[str, dict]:
+def measure(root: Path, options: PipelineOptions = PipelineOptions()) -> tuple[str, dict]:
     """Per frame and tracked evaluations of a capture, and the median closing radius the pipeline chose."""
-    run = per_frame(root)
+    run = per_frame(root, options)
     gt = ground_truth(root, run.frames)
     tracked = track(run.frames, run.keypoints, run.fps, **run.evidence)
     radii = [_closing_radius(notes) for notes in run.notes]
@@ -100,7 +101,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--captures", default="squat,kick", help="comma-separated shared captures with clean masks")
     ap.add_argument("--levels", default="1,2", help="comma-separated noise levels (1: notches like dance_noisy's)")
+    ap.add_argument("--notch-percentile", type=float, default=RaggedParams.notch_percentile, help="ragged masks' closing radius percentile")
     args = ap.parse_args(argv)
+    options = PipelineOptions(ragged=RaggedParams(notch_percentile=args.notch_percentile))
     if not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
         return 0
@@ -111,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
             with tempfile.TemporaryDirectory() as tmp:
                 root = Path(tmp) / name
                 rough = noisy_copy(SHARED / name, root, level)
-                radius, ev = measure(root)
+                radius, ev = measure(root, options)
             pf, tr = ev["per frame"], ev["tracked"]
             print(
                 f"| {name} | {level:g} | {rough:.3f} | {radius} | {pf.mpjpe_mm:.1f} | {tr.mpjpe_mm:.1f} "

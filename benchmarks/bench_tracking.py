@@ -6,7 +6,7 @@ capture, per frame against tracked: MPJPE, PCK@50, presence, left/right swaps, f
 acceleration error and the spread of the limb bones' lengths; then the time tracking takes per frame
 against the per-frame pipeline's. Prints markdown tables.
 
-    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online]
+    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online] [--notch-percentile 98]
     python benchmarks/bench_tracking.py --synthetic [--frames 40] [--online]
 
 ``--synthetic`` measures the same on the package's own capsule body instead (no shared data needed):
@@ -30,6 +30,7 @@ import numpy as np
 
 from hullpose import synthetic
 from hullpose.cli import known_fps
+from hullpose.hull.silhouettes import RaggedParams
 from hullpose.evaluation import Evaluation, evaluate_arrays, per_keypoint_table
 from hullpose.io.capture import open_capture
 from hullpose.io.keypoints import read_keypoints
@@ -56,10 +57,10 @@ class PerFrame(NamedTuple):
     notes: list[list[str]]  # each frame's pipeline notes
 
 
-def per_frame(root: Path) -> PerFrame:
+def per_frame(root: Path, options: PipelineOptions = PipelineOptions()) -> PerFrame:
     """Every frame of the capture at ``root`` reconstructed from its given masks or images (default options)."""
     cap = open_capture(root)
-    rec = Reconstructor(cap, PipelineOptions())
+    rec = Reconstructor(cap, options)
     rec.keypoints(cap.frames[0])  # warm-up: numba's caches are not part of a frame's time
     results = [rec.keypoints(f) for f in cap.frames]
     kp = np.stack([r.keypoints if r.keypoints is not None else np.full((18, 4), np.nan) for r in results])
@@ -91,7 +92,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=40, help="frames of each synthetic capture (default 40)")
     ap.add_argument("--per-keypoint", action="store_true", help="also print each keypoint's tracked error")
     ap.add_argument("--online", action="store_true", help="also track online (default lag, and none) against offline")
+    ap.add_argument("--notch-percentile", type=float, default=RaggedParams.notch_percentile, help="ragged masks' closing radius percentile")
     args = ap.parse_args(argv)
+    options = PipelineOptions(ragged=RaggedParams(notch_percentile=args.notch_percentile))
     if not args.synthetic and not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
         return 0
@@ -104,9 +107,9 @@ def main(argv: list[str] | None = None) -> int:
                     root = Path(tmp) / f"{motion}_{cameras}"
                     synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=cameras, size=(480, 360), rgb=False)
                     captures[f"{motion}, {cameras}"] = root
-            return _report(captures, params, args.per_keypoint, args.online)
+            return _report(captures, params, args.per_keypoint, args.online, options)
     names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / "gt" / "keypoints3d.json").is_file())
-    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online)
+    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options)
 
 
 #: The online runs of ``--online``: (label, lag in seconds).
@@ -126,11 +129,13 @@ def _online_row(name: str, offline: Evaluation, frames, kp, fps, params, evidenc
     return f"| {name} | " + " | ".join(cells) + " |"
 
 
-def _report(captures: dict[str, Path], params: TrackingParams, per_keypoint: bool = False, online: bool = False) -> int:
+def _report(
+    captures: dict[str, Path], params: TrackingParams, per_keypoint: bool = False, online: bool = False, options: PipelineOptions = PipelineOptions()
+) -> int:
     """Run, track and evaluate each capture; print the tables."""
     rows, speed, per_kp, online_rows = [], [], {}, []
     for name, root in captures.items():
-        frames, kp, evidence, pipeline_ms, fps, cameras, _ = per_frame(root)
+        frames, kp, evidence, pipeline_ms, fps, cameras, _ = per_frame(root, options)
         gt = ground_truth(root, frames)
         t0 = time.perf_counter()
         tracked = track(frames, kp, fps, params, **evidence)
