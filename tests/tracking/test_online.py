@@ -49,6 +49,7 @@ def test_without_a_history_the_same_poses_come_and_memory_stays_bounded():
     last few given frames whatever its length, and says so when asked for the whole result."""
     truth = walk(90)
     kp = observed(truth, 0.01)
+    kp[[20, 50]] = kp[[20, 50]][:, LABELLINGS[1]]  # two frames with the arms swapped
     kept, bounded = OnlineTracker(FPS), OnlineTracker(FPS, history=False)
     for f in range(90):
         a, b = kept.update(f, kp[f]), bounded.update(f, kp[f])
@@ -57,7 +58,7 @@ def test_without_a_history_the_same_poses_come_and_memory_stays_bounded():
             np.testing.assert_array_equal(x.keypoints, y.keypoints)
         assert len(bounded._out) <= bounded._lag + 1 and not bounded._poses
     assert [o.frame for o in kept.finish()] == [o.frame for o in bounded.finish()] == [87, 88, 89]
-    assert len(kept.result().frames) == 90
+    assert len(kept.result().frames) == 90 and set(kept.relabelled) == {20, 50} and not bounded.relabelled
     with pytest.raises(ValueError, match="no history"):
         bounded.result()
 

@@ -90,8 +90,8 @@ class OnlineTracker:
     between samples (a run of every other frame: 2). Feed frames with :meth:`update` in increasing
     order; call :meth:`finish` at the end for the frames a lag still holds back. Every given frame is
     kept for :meth:`result` (~2 KB a frame: about 230 MB an hour at 30 fps); with ``history=False`` none
-    is, and memory stays bounded however long a live session runs (the frames are only returned by
-    :meth:`update` and :meth:`finish`).
+    is, nor are the frames :attr:`relabelled`, and memory stays bounded however long a live session
+    runs (the frames are only returned by :meth:`update` and :meth:`finish`).
     """
 
     def __init__(
@@ -328,7 +328,7 @@ class OnlineTracker:
         row.pose = kp[:, :3].copy()  # where the next frame's limb-end search starts
         if self._history:
             self._poses[row.frame] = (root[0], rot[0])
-        if row.label:
+        if row.label and self._history:
             self.relabelled[row.frame] = LABELLING_NAMES[row.label]
         state = "reinitialised" if row.reinitialised else "tracked" if row.conf.any() else "filled"
         return TrackedFrame(row.frame, kp, state)
