@@ -38,7 +38,7 @@ from hullpose.io.skeleton_file import Motion
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, LABELLINGS, forward_step, step_costs, swap_prior
 from hullpose.tracking.smoothing import kept_half, penalty_for_cutoff, smooth_keypoints
-from hullpose.tracking.track import DEFAULT_FPS, WEAK_EVIDENCE, Tracked, TrackingParams, hull_evidence, rejected_frames, rough_size
+from hullpose.tracking.track import DEFAULT_FPS, WEAK_EVIDENCE, Tracked, TrackingParams, held_pose, hull_evidence, rejected_frames, rough_size
 
 
 @dataclass(frozen=True)
@@ -320,8 +320,7 @@ class OnlineTracker:
         if self._smoothed is None or not np.isfinite(self._smoothed[0][i]).all():
             return TrackedFrame(row.frame, _no_pose(), "untracked")
         sm, w = self._smoothed
-        held = hold_to_lengths(sm[i][None], np.maximum(w[i][None], 0.05), self._lengths)
-        root, rot = inverse_kinematics(held)
+        root, rot = inverse_kinematics(held_pose(sm[i][None], np.maximum(w[i][None], 0.05), self._lengths, self.params.limits))
         kp = np.empty((18, 4))
         kp[:, :3] = joint_keypoints(forward_kinematics(Skeleton(self._lengths), root, rot)[0])[0]
         kp[:, 3] = np.where(kept_half(w[i], row.conf), row.conf, self.params.fitted_confidence)

@@ -31,6 +31,7 @@ from hullpose.io.keypoints import INDEX
 from hullpose.io.skeleton_file import Motion
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, apply_labels, consistent_labels
+from hullpose.tracking.limits import JointLimits, hold_to_limits
 from hullpose.tracking.hull_fit import elbows_inside_hull
 from hullpose.tracking.medial_fit import fit_to_medial_axis, search_limb_ends
 from hullpose.tracking.smoothing import kept_half, penalty_for_cutoff, smooth_keypoints
@@ -65,6 +66,8 @@ class TrackingParams:
     rejected_below: float = 0.25
     #: Confidence of a keypoint that comes from the fit rather than from its own evidence.
     fitted_confidence: float = 0.3
+    #: The joints' anatomical ranges the poses are held to (:mod:`.limits`); None: not held.
+    limits: JointLimits | None = JointLimits()
 
     def __post_init__(self) -> None:
         for name in ("cutoff_hz", "outlier_scale", "length_tolerance", "lost_after_s", "fitted_confidence"):
@@ -273,13 +276,20 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
         lengths = sequence_lengths(points, trust)
     smoothed, weights, states = _fit_segments(points, evidence, segments, lam, scale, first)
     posed = np.isfinite(smoothed).all(axis=(1, 2))
-    root, rot = inverse_kinematics(hold_to_lengths(smoothed[posed], np.maximum(weights[posed], 0.05), lengths))
+    root, rot = inverse_kinematics(held_pose(smoothed[posed], np.maximum(weights[posed], 0.05), lengths, params.limits))
     out = np.full((grid.length, 18, 4), np.nan)
     out[..., 3] = 0.0
     out[posed, :, :3] = joint_keypoints(forward_kinematics(Skeleton(lengths), root, rot)[0])
     trusted = kept_half(weights, conf)
     out[posed, :, 3] = np.where(trusted, conf, params.fitted_confidence)[posed]
     return _Fit(lengths, out, posed, states, root, rot, trusted)
+
+
+def held_pose(points: np.ndarray, weights: np.ndarray, lengths: np.ndarray, limits: JointLimits | None) -> np.ndarray:
+    """(F, K, 3) smoothed ``points`` held to the skeleton's bone ``lengths`` (moving least where the
+    ``weights`` trust them most), then to the joints' ``limits``: the pose inverse kinematics takes."""
+    held = hold_to_lengths(points, weights, lengths)
+    return held if limits is None else hold_to_limits(held, limits)[0]
 
 
 def _relabel(points: np.ndarray, conf: np.ndarray, grid: _Timeline, params: TrackingParams) -> dict[int, str]:
