@@ -206,16 +206,18 @@ def hull_evidence(
     medial: list,
     hulls: list,
     directions: tuple[int, ...] = (1, -1),
+    fit_from: int = 0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The evidence (F, K, 3) ``points`` and (F, K) ``conf`` with a track's elbows and knees fitted to the
     medial axis in place of the per-frame ones, where the fit found them on it; where the track (``poses``
     (F, K, 3), NaN where it has none) did not trust a hand or an ankle, that limb's end searched for on the
     medial axis first (swept through the frames in ``directions``: 1 forward, -1 backward); and the elbows
-    of arms still open placed inside the hull. Returns the evidence, its confidences and (F, K) True where
-    a limb's end was found by the search."""
+    of arms still open placed inside the hull. ``fit_from``: the first frame whose middle joints are fitted
+    (the online tracker refines its newest frame only; the frame before it only anchors the search).
+    Returns the evidence, its confidences and (F, K) True where a limb's end was found by the search."""
     stature = stature_of(lengths)
     searched, found = search_limb_ends(poses, trusted, medial, lengths, stature, directions=directions)
-    fitted, moved = fit_to_medial_axis(searched, medial, lengths, stature)
+    fitted, moved = fit_to_medial_axis(searched, [m if f >= fit_from else None for f, m in enumerate(medial)], lengths, stature)
     new_conf = np.where(found, SEARCHED_CONFIDENCE, np.where(moved, np.maximum(conf, MEDIAL_CONFIDENCE), conf))
     evidence = np.where((moved | found)[..., None], fitted, points)
     evidence, inside = elbows_inside_hull(poses, evidence, new_conf, trusted, moved | found, hulls, lengths)
