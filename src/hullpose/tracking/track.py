@@ -3,8 +3,8 @@
 Steps, each in its own module: side labels made continuous (:mod:`.labels`); the person's bone lengths
 measured once (:mod:`.bones`); every keypoint's trajectory smoothed forward and backward with outliers
 down-weighted (:mod:`.smoothing`), keypoints whose bone from their parent has the wrong length counting as
-weak evidence; the poses held to the bone lengths and turned into joint rotations
-(:mod:`hullpose.body.kinematics`); given the frames' medial points, the elbows and knees fitted to the
+weak evidence; the poses held to the bone lengths and to the joints' anatomical ranges (:mod:`.limits`)
+and turned into joint rotations (:mod:`hullpose.body.kinematics`); given the frames' medial points, the elbows and knees fitted to the
 hull (:mod:`.medial_fit`) and the sequence tracked again. A stretch where the evidence disagrees with the
 track for longer than ``lost_after_s`` splits the sequence: the track is lost, and starts again from the
 per-frame keypoints after it (``reinitialised``). Frames without evidence between tracked ones are filled
