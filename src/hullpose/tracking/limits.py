@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from hullpose.io.keypoints import INDEX
 
@@ -68,12 +69,6 @@ def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.where(ok[:, None], v / np.where(ok, n, 1.0)[:, None], 0.0), np.where(ok, n, 0.0)
 
 
-def _rotate(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """(F, 3) vectors ``v`` turned by ``angle`` (F,) radians about the unit ``axis`` (F, 3) (Rodrigues)."""
-    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
-    return v * c + np.cross(axis, v) * s + axis * (axis * v).sum(axis=1, keepdims=True) * (1 - c)
-
-
 def _fold(x: np.ndarray, root: int, middle: int, below: list[int], min_deg: float) -> np.ndarray:
     """Unfold, in place, a limb folded past an included angle of ``min_deg`` at ``middle``: the keypoints
     ``below`` it turn about it until the angle is ``min_deg``. Returns (F,) where they did."""
@@ -90,7 +85,7 @@ def _cone(x: np.ndarray, base: int, joint: int, below: list[int], max_deg: float
     axis, na = _unit(np.cross(ref, bone))
     turn = (nr > 0) & (nb > 0) & (na > 0) & (angle > np.radians(max_deg))
     if turn.any():
-        by = np.radians(max_deg) - angle[turn]
+        rotation = Rotation.from_rotvec(axis[turn] * (np.radians(max_deg) - angle[turn])[:, None])
         for k in below:
-            x[turn, k] = x[turn, joint] + _rotate(x[turn, k] - x[turn, joint], axis[turn], by)
+            x[turn, k] = x[turn, joint] + rotation.apply(x[turn, k] - x[turn, joint])
     return turn

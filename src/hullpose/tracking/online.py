@@ -327,8 +327,8 @@ class OnlineTracker:
         row.pose = kp[:, :3].copy()  # where the next frame's limb-end search starts
         if self._history:
             self._poses[row.frame] = (root[0], rot[0])
-        if row.label and self._history:
-            self.relabelled[row.frame] = LABELLING_NAMES[row.label]
+            if row.label:
+                self.relabelled[row.frame] = LABELLING_NAMES[row.label]
         state = "reinitialised" if row.reinitialised else "tracked" if row.conf.any() else "filled"
         return TrackedFrame(row.frame, kp, state)
 
