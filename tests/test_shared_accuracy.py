@@ -69,3 +69,12 @@ def test_shoulders_are_not_pulled_forward_by_raised_arms(reconstructors, name, f
     for side in ("left_shoulder", "right_shoulder"):
         err = np.linalg.norm(result.keypoints[INDEX[side], :3] - gt[INDEX[side], :3]) * 1000
         assert err < 42, f"{side}: {err:.0f} mm"
+
+
+@pytest.mark.parametrize("name,frame", [("walk_left_6cam_distorted", 0), ("walk_left_6cam_distorted", 24), ("kick", 52)])
+def test_the_neck_is_not_at_an_end_of_its_flat_stretch(reconstructors, name, frame):
+    """Where the neck's radius is flat, its thinnest voxel lay 21-26 mm from the ground truth's height,
+    at the stretch's upper or lower end; the stretch's middle is 0-14 mm from it."""
+    result, gt = _frame(reconstructors, name, frame)
+    dz = (result.keypoints[INDEX["neck"], 2] - gt[INDEX["neck"], 2]) * 1000
+    assert abs(dz) < 18, f"neck {dz:+.0f} mm in height"

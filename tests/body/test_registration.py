@@ -186,6 +186,25 @@ def test_a_shoulder_is_not_pulled_forward_by_its_upper_arm_raised_before_it():
     np.testing.assert_allclose(left, shoulders(sub, neck, pelvis, right, H)[0])
 
 
+def test_the_neck_is_the_middle_of_its_flat_stretch_not_its_thinnest_voxel():
+    """A neck whose radius is flat over 40 voxels, with the chin above and the shoulders below: the neck
+    lies at the stretch's middle, and a dip of a tenth of a voxel at either end (the hull's voxels) does
+    not move it there, as it moves the thinnest point."""
+    from hullpose.body.trunk import neck_arc
+
+    H = 300.0
+    arc = np.arange(0.0, 160.0)
+    radius = np.maximum.reduce([np.full_like(arc, 12.0), 12.0 + 0.5 * (60.0 - arc), 12.0 + 0.8 * (arc - 100.0)])
+    assert neck_arc(arc, radius, H) == pytest.approx(80.0, abs=2.0)  # the middle of 60..100
+    for end in (61, 99):
+        dipped = radius.copy()
+        dipped[end] -= 0.1
+        assert abs(arc[np.argmin(dipped)] - 80.0) >= 19  # the thinnest point jumps to that end...
+        assert neck_arc(arc, dipped, H) == pytest.approx(80.0, abs=2.5)  # ...the neck's middle does not
+    steep = 12.0 + 0.4 * np.abs(arc - 30.0)  # a sharp waist has its middle at its thinnest point
+    assert neck_arc(arc, steep, H) == pytest.approx(30.0, abs=1.0)
+
+
 def test_an_elbow_is_not_taken_at_the_turn_of_the_arm_into_the_torso():
     """An arm hanging straight whose branch turns into the torso a little above the elbow's expected
     place: the elbow goes where the proportions put it, not to that turn."""

@@ -50,6 +50,11 @@ PELVIS_SECTION_RADIUS = 0.12
 SHOULDER_SECTION_DROP = 0.055
 SHOULDER_SECTION = 0.02
 SHOULDER_SECTION_RADIUS = 0.08
+#: The neck's stretch: places along the trunk whose hull radius is this much (fraction of stature, about
+#: 1 cm) above the thinnest count e times less. Over the shared captures this middle lies 20 mm from
+#: the ground truth's neck on average, against 25 mm for the thinnest point (nearer on every capture),
+#: and it changes by under 1 mm between two thirds and 4/3 of this value.
+NECK_SOFTNESS = 0.006
 #: How much longer than wide a section must be to say which way the trunk is turned there.
 SECTION_ELONGATION = 1.3
 
@@ -85,7 +90,8 @@ def trace_trunk(ev: Evidence, head, pelvis, hands: list) -> Trunk:
 
 
 def find_neck(ev: Evidence, trunk: Trunk, H: float) -> tuple[np.ndarray, float]:
-    """The neck: the thinnest place of the trunk between a quarter of the way to the chest and the chest.
+    """The neck: the middle of the trunk's thinnest stretch (:func:`neck_arc`) between a quarter of the
+    way to the chest and the chest.
 
     The hull's radius along the trunk is smoothed (the curve has one point per voxel), so that a notch a
     ragged mask cut into the hull is not the neck. Returns the point and its confidence.
@@ -93,9 +99,19 @@ def find_neck(ev: Evidence, trunk: Trunk, H: float) -> tuple[np.ndarray, float]:
     r = gaussian_filter1d(ev.cues.surface.nearest_distance(trunk.curve).astype(float), 0.015 * H, mode="nearest")
     win = (trunk.arc >= 0.25 * trunk.chest_s) & (trunk.arc <= 0.95 * trunk.chest_s)
     if win.any():
-        i = np.flatnonzero(win)[np.argmin(r[win])]
-        return trunk.curve[i], 0.9
+        return point_at(trunk.curve, trunk.arc, neck_arc(trunk.arc[win], r[win], H)), 0.9
     return point_at(trunk.curve, trunk.arc, 0.6 * trunk.chest_s), 0.5
+
+
+def neck_arc(arc: np.ndarray, radius: np.ndarray, H: float) -> float:
+    """Where along the trunk (``arc``, voxels) the neck's middle is, from the hull's ``radius`` there.
+
+    A neck's radius is flat over several centimetres, so its single thinnest point wanders from one end
+    of that stretch to the other between frames and bodies. The middle is instead the mean place weighted
+    by a soft minimum of the radius: ``exp(-(r - min r) / (NECK_SOFTNESS H))``.
+    """
+    weight = np.exp(-(radius - radius.min()) / (NECK_SOFTNESS * H))
+    return float(weight @ arc / weight.sum())
 
 
 def head_centre(sub: np.ndarray, neck: np.ndarray, top: np.ndarray, H: float) -> tuple[np.ndarray, float]:
