@@ -67,7 +67,7 @@ def test_without_a_history_the_same_poses_come_and_memory_stays_bounded():
 def test_swapped_labels_are_restored_online(lag_s):
     truth = walk(45)
     kp = observed(truth, 0.01)
-    swaps = {5: 1, 6: 1, 12: 2, 20: 3, 33: 1}  # frame -> labelling (arms, legs, both)
+    swaps = {5: 1, 6: 1, 12: 2, 20: 3, 27: 4, 33: 1, 40: 7}  # frame -> labelling (row of LABELLINGS)
     for f, lab in swaps.items():
         kp[f] = kp[f][LABELLINGS[lab]]
     result = track_online(list(range(45)), kp, FPS, online=OnlineParams(lag_s=lag_s))
@@ -75,7 +75,7 @@ def test_swapped_labels_are_restored_online(lag_s):
     assert errors(result.keypoints, truth).max() < 0.04
 
 
-@pytest.mark.parametrize("labelling", [1, 2, 3])
+@pytest.mark.parametrize("labelling", [1, 2, 7], ids=["arms crossed", "legs crossed", "facing wrong"])
 def test_a_track_that_starts_on_the_wrong_sides_comes_back_to_them(labelling):
     truth = walk(45)
     kp = observed(truth, 0.01, seed=3)

@@ -23,7 +23,7 @@ from walker_sequences import FPS, errors, observed, walk
 def test_swapped_labels_are_restored():
     truth = walk(45)
     kp = observed(truth, 0.01)
-    swaps = {5: 1, 6: 1, 12: 2, 20: 3, 33: 1}  # frame -> labelling (arms, legs, both)
+    swaps = {5: 1, 6: 1, 12: 2, 20: 3, 27: 4, 33: 1, 40: 7}  # frame -> labelling (row of LABELLINGS)
     for f, lab in swaps.items():
         kp[f] = kp[f][LABELLINGS[lab]]
     result = track(list(range(45)), kp, FPS)
@@ -37,22 +37,40 @@ def test_each_labelling_swaps_what_its_name_says():
     from hullpose.tracking.labels import LABELLING_NAMES
 
     swapped = [{n.split("_")[1] for n, k in zip(INDEX, order) if INDEX[n] != k} for order in LABELLINGS]
+    arms, legs, trunk = {"elbow", "hand"}, {"knee", "ankle", "foot"}, {"shoulder", "hip"}
     assert dict(zip(LABELLING_NAMES, swapped)) == {
         "as found": set(),
-        "arms swapped": {"shoulder", "elbow", "hand"},
-        "legs swapped": {"hip", "knee", "ankle", "foot"},
-        "arms and legs swapped": {"shoulder", "elbow", "hand", "hip", "knee", "ankle", "foot"},
+        "arms swapped": arms,
+        "legs swapped": legs,
+        "arms and legs swapped": arms | legs,
+        "shoulders and hips swapped": trunk,
+        "arms and shoulders and hips swapped": arms | trunk,
+        "legs and shoulders and hips swapped": legs | trunk,
+        "all sides swapped": arms | legs | trunk,
     }
-    for i in range(4):
-        for j in range(4):
+    for i in range(8):
+        for j in range(8):
             np.testing.assert_array_equal(LABELLINGS[i][LABELLINGS[i ^ j]], LABELLINGS[j])
+
+
+def test_arms_crossed_over_a_still_trunk_are_uncrossed():
+    """The per-frame model assigns each arm's branch to a side on its own: a guard or crossed arms swap
+    the elbows and hands but not the shoulders, which come from the trunk. That is restored without
+    moving the shoulders."""
+    truth = walk(30)
+    kp = observed(truth, 0.01, seed=8)
+    arms = [INDEX[f"{s}_{p}"] for s in ("left", "right") for p in ("elbow", "hand")]
+    kp[10:14, arms] = kp[10:14][:, [MIRROR[k] for k in arms]]
+    result = track(list(range(30)), kp, FPS)
+    assert set(result.relabelled) == {10, 11, 12, 13} and set(result.relabelled.values()) == {"arms swapped"}
+    assert errors(result.keypoints, truth).max() < 0.03
 
 
 @pytest.mark.parametrize("tracker, worst", [(track, 0.03), (track_online, 0.04)], ids=["offline", "online"])
 def test_a_turning_body_keeps_its_sides(tracker, worst):
     truth = walk(60, turn_deg=360.0)  # a full turn in 2 s while walking
     kp = observed(truth, 0.01, seed=1)
-    kp[25] = kp[25][LABELLINGS[3]]  # one frame mid-turn with both sides swapped
+    kp[25] = kp[25][LABELLINGS[7]]  # one frame mid-turn with every side swapped
     result = tracker(list(range(60)), kp, FPS)
     assert list(result.relabelled) == [25]
     err = errors(result.keypoints, truth)

@@ -1,12 +1,16 @@
-"""Side labels held through a sequence: a frame's left and right arms (or legs) swapped back by continuity.
+"""Side labels held through a sequence: a frame's left and right limbs swapped back by continuity.
 
 The per-frame body model decides left and right from each frame's own facing direction, and now and then
-gets one pair of limbs the wrong way round. Each frame has four labellings (as given, arms swapped, legs
-swapped, both); a Viterbi pass picks the sequence of labellings whose limbs move least from frame to frame,
-with a small cost for every swap, so a labelling the neighbours agree with is kept and a turn of the body
-(which the per-frame labels follow) is followed too.
+gets one pair of limbs the wrong way round. It places the shoulders and hips on the person's left and
+right of that direction, and assigns each arm's and leg's branch (elbow and hand; knee, ankle and foot)
+to a side on its own: arms crossed or held together in a guard swap the branches but not the shoulders,
+while a wrong facing swaps everything. So a frame has eight labellings: any of the arms' branches, the
+legs' branches and the shoulders and hips swapped, or not. A Viterbi pass picks the sequence of
+labellings whose keypoints move least from frame to frame, with a small cost for every swap, so a
+labelling the neighbours agree with is kept and a turn of the body (which the per-frame labels follow)
+is followed too.
 
-Axis legend: F frames, K = 18 keypoints, P = 4 labellings.
+Axis legend: F frames, K = 18 keypoints, P = 8 labellings.
 """
 
 from __future__ import annotations
@@ -20,29 +24,39 @@ def _limb(part_names: tuple[str, ...]) -> list[int]:
     return [INDEX[n] for n in KEYPOINT_NAMES if n.startswith(("left_", "right_")) and n.split("_", 1)[1] in part_names]
 
 
-_ARMS = _limb(("shoulder", "elbow", "hand"))
-_LEGS = _limb(("hip", "knee", "ankle", "foot"))
+#: The keypoints each bit of a labelling swaps: bit 0 the arms' branches, bit 1 the legs', bit 2 the
+#: shoulders and hips (the sides of the trunk).
+_UNITS = (_limb(("elbow", "hand")), _limb(("knee", "ankle", "foot")), _limb(("shoulder", "hip")))
+_UNIT_NAMES = ("arms", "legs", "shoulders and hips")
 
 
 def _labellings() -> np.ndarray:
-    """(P, K) keypoint orders: as given, arms swapped, legs swapped, both swapped."""
+    """(P, K) keypoint orders: row ``i`` swaps the units of :data:`_UNITS` whose bits are set in ``i``."""
     out = []
-    for swap_legs in (False, True):
-        for swap_arms in (False, True):
-            order = np.arange(len(KEYPOINT_NAMES))
-            for swap, limb in ((swap_arms, _ARMS), (swap_legs, _LEGS)):
-                if swap:
-                    order[limb] = np.asarray(MIRROR)[limb]
-            out.append(order)
+    for i in range(2 ** len(_UNITS)):
+        order = np.arange(len(KEYPOINT_NAMES))
+        for bit, unit in enumerate(_UNITS):
+            if i >> bit & 1:
+                order[unit] = np.asarray(MIRROR)[unit]
+        out.append(order)
     return np.array(out)
 
 
-#: The four labellings of a frame, as keypoint orders (row 0 keeps the frame's own labels). Row ``i``
-#: swaps the arms when bit 0 of ``i`` is set and the legs when bit 1 is, so ``i ^ j`` takes labelling
-#: ``i`` to ``j``.
+def _labelling_name(i: int) -> str:
+    swapped = [name for bit, name in enumerate(_UNIT_NAMES) if i >> bit & 1]
+    if not swapped:
+        return "as found"
+    if len(swapped) == len(_UNITS):
+        return "all sides swapped"
+    return " and ".join(swapped) + " swapped"
+
+
+#: The eight labellings of a frame, as keypoint orders (row 0 keeps the frame's own labels). Each unit
+#: of keypoints has its own bit, so ``i ^ j`` takes labelling ``i`` to ``j``; row 7 is a frame whose
+#: facing was wrong (every side swapped).
 LABELLINGS: np.ndarray = _labellings()
 #: What each labelling does, for the log.
-LABELLING_NAMES: tuple[str, ...] = ("as found", "arms swapped", "legs swapped", "arms and legs swapped")
+LABELLING_NAMES: tuple[str, ...] = tuple(_labelling_name(i) for i in range(len(LABELLINGS)))
 
 
 def step_costs(points: np.ndarray) -> np.ndarray:
@@ -85,7 +99,7 @@ def consistent_labels(points: np.ndarray, swap_cost: float) -> np.ndarray:
     if f == 0:
         return np.zeros(0, int)
     prior = swap_prior(swap_cost)
-    steps = step_costs(np.asarray(points, float)) if f > 1 else np.zeros((0, 4, 4))
+    steps = step_costs(np.asarray(points, float)) if f > 1 else np.zeros((0, len(LABELLINGS), len(LABELLINGS)))
     cost = prior.copy()
     back = np.zeros((f, len(LABELLINGS)), int)
     for t in range(1, f):
