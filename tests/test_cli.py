@@ -135,6 +135,35 @@ def test_info_reports_missing_frames(capture, tmp_path, capsys):
     assert "camera 02: 1 frame(s) missing (1)" in out
 
 
+def test_a_camera_without_data_is_left_out_with_a_warning(capture, tmp_path, capsys):
+    cap = tmp_path / "cap"
+    shutil.copytree(capture, cap)
+    shutil.rmtree(cap / "mask" / "02")
+    shutil.rmtree(cap / "images" / "02")
+    out = tmp_path / "res"
+    assert main(["run", str(cap), "-o", str(out), *GRID, "--no-track"]) == EXIT_OK
+    err = capsys.readouterr().err
+    assert "hullpose: warning: camera 02 left out (" in err and "has no frames" in err and "using the 3 others" in err
+    header = json.loads((out / "log.jsonl").read_text().splitlines()[0])["run"]
+    assert header["cameras_left_out"] == ["02"]
+    assert len(_frame_records(out)) == 3
+    # a resumed run must leave out the same cameras
+    assert main(["run", str(cap), "-o", str(out), *GRID, "--no-track", "--resume", "--exclude-cameras", "02,03"]) == EXIT_USAGE
+    assert "cameras_left_out: ['02'] -> ['02', '03']" in capsys.readouterr().err
+
+
+def test_excluded_cameras_are_named_by_info_and_kept_out_of_the_run(capture, tmp_path, capsys):
+    assert main(["info", str(capture), "--exclude-cameras", "03"]) == EXIT_OK
+    shown = capsys.readouterr()
+    assert "3 cameras" in shown.out and "left out     camera 03: excluded" in shown.out and shown.err == ""
+    out = tmp_path / "res"
+    assert main(["run", str(capture), "-o", str(out), *GRID, "--no-track", "--exclude-cameras", "03"]) == EXIT_OK
+    assert "warning" not in capsys.readouterr().err  # the user asked for it
+    assert json.loads((out / "log.jsonl").read_text().splitlines()[0])["run"]["cameras_left_out"] == ["03"]
+    assert main(["run", str(capture), "-o", str(tmp_path / "x"), "--exclude-cameras", "07"]) == EXIT_USAGE
+    assert error_lines(capsys.readouterr().err) == ["hullpose: error: cannot exclude camera(s) 07: the calibration has 01, 02, 03, 04"]
+
+
 # --- errors: one line, no traceback, exit 2 ----------------------------------------------------------------------
 def test_bad_capture_path(tmp_path, capsys):
     assert main(["info", str(tmp_path / "nope")]) == EXIT_USAGE

@@ -293,6 +293,8 @@ def test_worker_refuses_another_capture_at_the_same_path(capture, tmp_path):
     from hullpose.pipeline import PipelineOptions
 
     with pytest.raises(CaptureError, match="the client's capture has"):
-        cluster.reconstruct_batch(str(capture), "+z", "m", PipelineOptions(), ["01", "02"], [0])
-    res = cluster.reconstruct_batch(str(capture), "+z", "m", PipelineOptions(), ["01", "02", "03", "04"], [0, 1])
+        cluster.reconstruct_batch(str(capture), "+z", "m", PipelineOptions(), ["01", "02"], [], [0])
+    res = cluster.reconstruct_batch(str(capture), "+z", "m", PipelineOptions(), ["01", "02", "03", "04"], [], [0, 1])
     assert [r.frame for r in res] == [0, 1] and all(np.isfinite(r.keypoints[:, :3]).any() for r in res)
+    fewer = cluster.reconstruct_batch(str(capture), "+z", "m", PipelineOptions(), ["01", "02", "04"], ["03"], [0])  # the client left 03 out
+    assert fewer[0].status == "ok" and fewer[0].keypoints.tobytes() != res[0].keypoints.tobytes()

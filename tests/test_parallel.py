@@ -80,6 +80,18 @@ def test_a_failing_frame_fails_the_same_way_without_stopping_the_run(runs):
     assert runs[1][0][BROKEN_FRAME].reason == runs[2][0][BROKEN_FRAME].reason
 
 
+def test_worker_processes_leave_out_the_same_cameras(runs):
+    """Without camera 01, whose mask of frame 2 is missing, frame 2 is made from the 3 others: in the
+    worker processes too, which open the capture again."""
+    root = runs[1][2].parent / "walk"
+    cap = open_capture(root, exclude=["01"])
+    seq = run_capture(cap, root.parent / "ex1", frames=FRAMES, workers=1).results
+    par = run_capture(cap, root.parent / "ex2", frames=FRAMES, workers=2).results
+    assert all(r.status != "failed" for r in seq + par)
+    for a, b in zip(seq, par):
+        assert a.keypoints.tobytes() == b.keypoints.tobytes()
+
+
 def test_default_workers():
     cores = len(os.sched_getaffinity(0))
     assert default_workers(MIN_PARALLEL_FRAMES - 1) == 1

@@ -36,7 +36,7 @@ from rich.text import Text
 
 import hullpose
 from hullpose.cluster import DEFAULT_BATCH_FRAMES
-from hullpose.io.capture import Capture, open_capture
+from hullpose.io.capture import EXCLUDED, Capture, open_capture
 from hullpose.errors import HullposeError, MissingFrameError, ReconstructionError
 from hullpose.evaluation import evaluate_files, keypoint_errors
 from hullpose.pipeline import (
@@ -106,6 +106,13 @@ def _size(text: str) -> tuple[int, int]:
     if w < 16 or h < 16:
         raise argparse.ArgumentTypeError(f"image size must be at least 16x16 pixels, got {text!r}")
     return w, h
+
+
+def _names(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected camera names separated by commas, got {text!r}")
+    return names
 
 
 def _positive_int(text: str) -> int:
@@ -194,6 +201,11 @@ def _add_capture_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("capture", metavar="CAPTURE", help="capture folder (calibration + mask/, images/ or videos/): a path or a file:// URL")
     g.add_argument("--up", choices=UP_AXES, default=OPEN_DEFAULTS["up"], help="world up axis (default: %(default)s)")
     g.add_argument("--units", default=OPEN_DEFAULTS["units"], help="world units of the calibration, written to the results (default: %(default)s)")
+    g.add_argument(
+        "--exclude-cameras", type=_names, default=(), metavar="NAMES",
+        help="calibrated cameras not to use, comma-separated (a camera knocked out of its calibration, say). A camera "
+        "with no frames or an unreadable video is left out anyway, with a warning, while 3 cameras remain",
+    )  # fmt: skip
 
 
 def _add_hull_options(p: argparse.ArgumentParser, *, thinning: bool = False) -> None:
@@ -437,7 +449,13 @@ def _add_export_parser(add: Callable[[str, str, str], argparse.ArgumentParser]) 
 
 # --- shared pieces of the commands ------------------------------------------------------------------------------
 def _open(args, **kw) -> Capture:
-    return open_capture(args.capture, up=args.up, units=args.units, **kw)
+    """The capture the arguments name; a warning on stderr for each camera left out because it could not be read."""
+    cap = open_capture(args.capture, up=args.up, units=args.units, exclude=getattr(args, "exclude_cameras", ()), **kw)
+    err = Console(stderr=True, highlight=False)
+    for name, why in cap.left_out.items():
+        if why != EXCLUDED:
+            err.print(f"hullpose: warning: camera {name} left out ({_one_line(why)}); using the {len(cap.cameras)} others", markup=False, highlight=False, soft_wrap=True)
+    return cap
 
 
 def _options(args, cap: Capture) -> PipelineOptions:
@@ -694,6 +712,8 @@ def cmd_info(args, console: Console) -> int:
     gt = Path(cap.root) / "gt" / "keypoints3d.json"
     console.print(f"capture      {cap.root}", highlight=False)
     console.print(f"calibration  {cap.calibration_format}, {len(cap.cameras)} cameras, units {cap.cameras.units}, up {cap.cameras.up}", highlight=False)
+    for name, why in cap.left_out.items():
+        console.print(f"left out     camera {name}: {why}", markup=False, highlight=False)
     console.print(f"frames       {len(frames)} common to all cameras ({frames[0]}..{frames[-1]})", highlight=False)
     console.print(f"fps          {f'{fps:g} ({fps_src})' if fps else 'unknown'}", highlight=False)
     pictures = "images" if all(s.images for s in cap.sources) else "videos" if all(s.video for s in cap.sources) else "images/videos"

@@ -94,7 +94,7 @@ def frames_on_cluster(
     except BaseException:
         client.close()
         raise
-    task = (str(capture.root), capture.cameras.up, capture.cameras.units, options, [c.name for c in capture.cameras])
+    task = (str(capture.root), capture.cameras.up, capture.cameras.units, options, [c.name for c in capture.cameras], sorted(capture.left_out))
     return ClusterFrames(client, parts, task)
 
 
@@ -136,8 +136,11 @@ class ClusterFrames:
         self._client.close()
 
 
-def reconstruct_batch(root: str, up: str, units: str, options: "PipelineOptions", cameras: list[str], frames: list[int]) -> list["FrameResult"]:
-    """Run on a worker: the results of ``frames``, with this thread's Reconstructor of the capture.
+def reconstruct_batch(
+    root: str, up: str, units: str, options: "PipelineOptions", cameras: list[str], left_out: list[str], frames: list[int]
+) -> list["FrameResult"]:
+    """Run on a worker: the results of ``frames``, with this thread's Reconstructor of the capture
+    (without the cameras the client ``left_out``).
 
     numba gets one thread here, as in the local worker processes (:func:`hullpose.pipeline._init_worker`):
     a cluster runs one single-thread worker per core, and numba's default of one thread per core in each
@@ -145,20 +148,20 @@ def reconstruct_batch(root: str, up: str, units: str, options: "PipelineOptions"
     import numba
 
     numba.set_num_threads(1)  # numba's setting is per calling thread
-    rec = _reconstructor(root, up, units, options, cameras)
+    rec = _reconstructor(root, up, units, options, cameras, left_out)
     return [rec.keypoints(f) for f in frames]
 
 
-def _reconstructor(root: str, up: str, units: str, options: "PipelineOptions", cameras: list[str]) -> "Reconstructor":
+def _reconstructor(root: str, up: str, units: str, options: "PipelineOptions", cameras: list[str], left_out: list[str]) -> "Reconstructor":
     """This thread's Reconstructor for the capture at ``root`` (made on first use, again when the run
     changes); refuses a capture whose cameras are not the client's (another folder at that path)."""
     from hullpose.io.capture import open_capture
     from hullpose.pipeline import Reconstructor
 
-    key = (root, up, units, options)
+    key = (root, up, units, options, tuple(left_out))
     if getattr(_local, "key", None) != key:
         try:
-            cap = open_capture(root, up=up, units=units)
+            cap = open_capture(root, up=up, units=units, exclude=left_out)
         except HullposeError as exc:  # the capture is not at that path on this machine
             raise CaptureError(f"on {_worker_name()}: {exc}") from None
         seen = [c.name for c in cap.cameras]

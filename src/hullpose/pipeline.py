@@ -427,7 +427,7 @@ def default_workers(n_frames: int) -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-def _init_worker(root: str, up: str, units: str, options: PipelineOptions) -> None:
+def _init_worker(root: str, up: str, units: str, options: PipelineOptions, exclude: tuple[str, ...] = ()) -> None:
     """Pool initializer: open the capture once and build this process's Reconstructor.
 
     numba gets one thread per process, so N processes on N cores do not oversubscribe them."""
@@ -435,7 +435,7 @@ def _init_worker(root: str, up: str, units: str, options: PipelineOptions) -> No
     import numba
 
     numba.set_num_threads(1)
-    _worker_rec = Reconstructor(open_capture(root, up=up, units=units), options)
+    _worker_rec = Reconstructor(open_capture(root, up=up, units=units, exclude=exclude), options)
 
 
 def _worker_frame(frame: int) -> FrameResult:
@@ -456,7 +456,7 @@ def _frames_in_processes(
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    init = (str(capture.root), capture.cameras.up, capture.cameras.units, options)
+    init = (str(capture.root), capture.cameras.up, capture.cameras.units, options, tuple(capture.left_out))
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=init)
     try:
@@ -480,12 +480,15 @@ def _frames_here(rec: Reconstructor, frames: list[int]) -> Iterator[FrameResult]
 
 def run_header(capture: Capture, options: PipelineOptions) -> dict:
     """What a run's frames are made from (the ``log.jsonl`` header): a resumed run must match it."""
-    return {
+    header = {
         "capture": str(Path(capture.root).resolve()),
         "up": capture.cameras.up,
         "units": capture.cameras.units,
         "options": dataclasses.asdict(options),
     }
+    if capture.left_out:  # only then: logs of runs with every camera stay resumable across versions
+        header["cameras_left_out"] = sorted(capture.left_out)  # not why: the frames are the same either way
+    return header
 
 
 def _resume_log(path: Path, run: dict, frames: list[int]) -> dict[int, FrameResult] | None:

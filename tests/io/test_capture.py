@@ -65,11 +65,44 @@ def test_iter_frames_streams_masks_and_images(synthetic_capture):
     assert only_images.masks is None and only_images.images[0].shape == (H, W, 3)
 
 
-def test_camera_without_frames_raises(capture_copy):
-    shutil.rmtree(capture_copy / "mask" / "03")
-    shutil.rmtree(capture_copy / "images" / "03")
-    with pytest.raises(CaptureError, match="camera 03 .*no frames"):
+def test_camera_without_frames_is_left_out_while_enough_remain(capture_copy):
+    for cam in ("03", "04"):
+        shutil.rmtree(capture_copy / "mask" / cam)
+        shutil.rmtree(capture_copy / "images" / cam)
+        if cam == "03":
+            cap = open_capture(capture_copy)  # 3 cameras remain
+            assert cap.cameras.names == ["01", "02", "04"] and [s.name for s in cap.sources] == cap.cameras.names
+            assert list(cap.left_out) == ["03"] and "camera 03 is in the calibration but has no frames" in cap.left_out["03"]
+            assert cap.frames == list(range(CAPTURE_FRAMES))
+    with pytest.raises(CaptureError, match="camera 03 .*no frames.*camera 04 .*no frames.*leaving 2 usable camera"):
         open_capture(capture_copy)
+
+
+def test_a_video_cut_short_leaves_its_camera_out(capture_copy):
+    """A video file truncated mid-way (its index never written, as when a recorder dies) does not open:
+    that camera is left out, saying why, and the others are read as before."""
+    shutil.rmtree(capture_copy / "images")
+    (capture_copy / "videos").mkdir()
+    for ci in range(CAPTURE_CAMERAS):
+        _write_video(capture_copy / "videos" / f"{ci + 1:02d}.mp4", [_frame_pattern(f, ci) for f in range(CAPTURE_FRAMES)])
+    cut = capture_copy / "videos" / "02.mp4"
+    cut.write_bytes(cut.read_bytes()[: cut.stat().st_size // 2])
+    cap = open_capture(capture_copy)
+    assert cap.cameras.names == ["01", "03", "04"] and cap.left_out == {"02": f"{cut}: unreadable video"}
+    img = cap.read_image(1, 2)  # camera 03, third frame
+    assert abs(float(img[H // 2 + 4 :, W // 2 + 4 :].mean()) - float(_frame_pattern(2, 2)[H // 2 + 4 :, W // 2 + 4 :].mean())) < 4
+    cap.close()
+
+
+def test_excluded_cameras_are_not_used(capture_copy):
+    cap = open_capture(capture_copy, exclude=["01", "04"])
+    assert cap.cameras.names == ["02", "03"] and [s.name for s in cap.sources] == ["02", "03"]
+    assert cap.left_out == {"01": "excluded", "04": "excluded"}  # the caller's choice: no minimum applies
+    assert cap.read_mask(0, 0).shape == (H, W)
+    with pytest.raises(CaptureError, match="cannot exclude camera.*09.*the calibration has 01, 02, 03, 04"):
+        open_capture(capture_copy, exclude=["09"])
+    with pytest.raises(CaptureError, match="every camera is excluded"):
+        open_capture(capture_copy, exclude=["01", "02", "03", "04"])
 
 
 def test_unequal_frames_are_reported(capture_copy):

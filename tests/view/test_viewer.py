@@ -53,6 +53,16 @@ def test_capture_of_reads_the_log_header(result, synthetic_capture, tmp_path):
     assert scene["cameras"] == [] and scene["hull"] == []
 
 
+def test_the_cameras_a_run_left_out_are_left_out_of_the_page(result, synthetic_capture, tmp_path):
+    out = tmp_path / "result"
+    out.mkdir()
+    (out / "keypoints3d.json").write_text((result / "keypoints3d.json").read_text())
+    run = {"capture": str(synthetic_capture.resolve()), "up": "+z", "units": "m", "options": {}, "cameras_left_out": ["02"]}
+    (out / "log.jsonl").write_text(header_line(run))
+    scene = build_scene(out, capture_of(out))
+    assert [c["name"] for c in scene["cameras"]] == ["01", "03", "04"]
+
+
 def _screenshot_array(path) -> np.ndarray:
     img = cv2.imread(str(path))
     assert img is not None

@@ -18,7 +18,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import Iterator, Sequence
 
 import cv2
 import numpy as np
@@ -33,6 +33,11 @@ MASK_SUFFIXES = (".png", ".pbm", ".pgm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
 _FRAME_RE = re.compile(r"(\d+)$")
+#: A camera whose data cannot be read is left out only if at least this many cameras remain: fewer
+#: cannot carve a usable visual hull.
+MIN_CAMERAS = 3
+#: The reason :attr:`Capture.left_out` gives for a camera the caller excluded.
+EXCLUDED = "excluded"
 
 
 def _frame_files(folder: Path, suffixes: tuple[str, ...]) -> dict[int, Path]:
@@ -236,6 +241,9 @@ class Capture:
     calibration_format: str
     sources: list[CameraSource]
     fps: float | None = None
+    #: Calibrated cameras not used, each with why: named by the caller, or left out because their data
+    #: could not be read (see :func:`open_capture`).
+    left_out: dict[str, str] = field(default_factory=dict)
     _videos: dict[str, VideoReader] = field(default_factory=dict, repr=False)
 
     # --- what is there ------------------------------------------------------------------------------------
@@ -376,7 +384,15 @@ def _ranges(values: list[int]) -> str:
     return ", ".join(parts[:6]) + (", ..." if len(parts) > 6 else "")
 
 
-def open_capture(root: Path | str, *, up: str = "+z", units: str = "m", strict_frames: bool = False, count_frames: bool = False) -> Capture:
+def open_capture(
+    root: Path | str,
+    *,
+    up: str = "+z",
+    units: str = "m",
+    strict_frames: bool = False,
+    count_frames: bool = False,
+    exclude: Sequence[str] = (),
+) -> Capture:
     """Open a capture folder (a path or a ``file://`` URL): read its calibration and index its per-camera files.
 
     Every calibrated camera must have masks, images or a video; image sizes are checked against the
@@ -384,31 +400,29 @@ def open_capture(root: Path | str, *, up: str = "+z", units: str = "m", strict_f
     only frames common to all cameras are used (and :meth:`Capture.frame_report` says what is missing).
     Videos' frame counts are their containers' unless ``count_frames`` (decode every frame to count them:
     see :meth:`Capture.count_video_frames`); a frame that then does not decode is skipped by the pipeline.
+
+    The cameras named in ``exclude`` are not used. Nor is a camera that has no frames or whose video does
+    not open (a file cut short, say), as long as :data:`MIN_CAMERAS` remain; :attr:`Capture.left_out`
+    says which cameras were left out and why.
     """
     root = local_path(root)  # a path, or a URL naming a local folder (file://)
     if not root.is_dir():
         raise CaptureError(f"{root}: not a folder")
     fmt, group = load_calibration(root, up=up, units=units)
+    left_out = _excluded(group, exclude)
     sources = []
     fps = None
     for cam in group:
-        src = CameraSource(cam.name)
-        src.masks = _frame_files(root / "mask" / cam.name, MASK_SUFFIXES) or _frame_files(root / "masks" / cam.name, MASK_SUFFIXES)
-        src.images = _frame_files(root / "images" / cam.name, IMAGE_SUFFIXES)
-        src.video = _find_file(root / "videos", cam.name, VIDEO_SUFFIXES)
-        if src.video is not None:
-            reader = VideoReader(src.video)
-            src.video_frames = src.video_claimed = reader.frame_count
-            fps = fps or reader.fps
-            reader.close()
-        src.background = _find_file(root / "background", cam.name, IMAGE_SUFFIXES + VIDEO_SUFFIXES)
-        if not src.frames:
-            raise CaptureError(
-                f"{root}: camera {cam.name} is in the calibration but has no frames "
-                f"(no mask/{cam.name}/, images/{cam.name}/ or videos/{cam.name}.*)"
-            )
+        if cam.name in left_out:
+            continue
+        src, cam_fps, unusable = _camera_source(root, cam.name)
+        if unusable:
+            left_out[cam.name] = unusable
+            continue
+        fps = fps or cam_fps
         sources.append(src)
-    cap = Capture(root, group, fmt, sources, fps)
+    group = _without(group, left_out, root)
+    cap = Capture(root, group, fmt, sources, fps, left_out)
     if count_frames:
         cap.count_video_frames()
     report = cap.frame_report()
@@ -424,3 +438,48 @@ def open_capture(root: Path | str, *, up: str = "+z", units: str = "m", strict_f
         if src.images or src.video:
             cap.read_image(i, first)
     return cap
+
+
+def _excluded(group: CameraGroup, exclude: Sequence[str]) -> dict[str, str]:
+    """The cameras of ``exclude``, each with its reason; refuses a name the calibration does not have."""
+    names = [c.name for c in group]
+    unknown = [n for n in exclude if n not in names]
+    if unknown:
+        raise CaptureError(f"cannot exclude camera(s) {', '.join(unknown)}: the calibration has {', '.join(names)}")
+    return {n: EXCLUDED for n in exclude}
+
+
+def _camera_source(root: Path, name: str) -> tuple[CameraSource, float | None, str | None]:
+    """Where camera ``name``'s files are, its video's frame rate, and why the camera cannot be used (it has
+    no frames, or its video does not open), else None. Files that contradict each other still raise."""
+    src = CameraSource(name)
+    src.masks = _frame_files(root / "mask" / name, MASK_SUFFIXES) or _frame_files(root / "masks" / name, MASK_SUFFIXES)
+    src.images = _frame_files(root / "images" / name, IMAGE_SUFFIXES)
+    src.video = _find_file(root / "videos", name, VIDEO_SUFFIXES)
+    src.background = _find_file(root / "background", name, IMAGE_SUFFIXES + VIDEO_SUFFIXES)
+    fps = None
+    if src.video is not None:
+        try:
+            reader = VideoReader(src.video)
+        except CaptureError as exc:
+            return src, None, str(exc)
+        src.video_frames = src.video_claimed = reader.frame_count
+        fps = reader.fps
+        reader.close()
+    if not src.frames:
+        return src, None, f"{root}: camera {name} is in the calibration but has no frames (no mask/{name}/, images/{name}/ or videos/{name}.*)"
+    return src, fps, None
+
+
+def _without(group: CameraGroup, left_out: dict[str, str], root: Path) -> CameraGroup:
+    """``group`` less the cameras of ``left_out``; refuses to leave fewer than :data:`MIN_CAMERAS` for a
+    camera that could not be read (cameras the caller excluded are the caller's choice)."""
+    if not left_out:
+        return group
+    kept = [c for c in group if c.name not in left_out]
+    unreadable = {n: why for n, why in left_out.items() if why != EXCLUDED}
+    if unreadable and len(kept) < MIN_CAMERAS:
+        raise CaptureError("; ".join(unreadable.values()) + f" (leaving {len(kept)} usable camera(s), fewer than {MIN_CAMERAS})")
+    if not kept:
+        raise CaptureError(f"{root}: every camera is excluded")
+    return CameraGroup(kept, up=group.up, units=group.units)

@@ -34,18 +34,29 @@ HULL_POINTS = 5000
 DEFAULT_FPS = 30.0
 
 
+def _run_header(out: Path) -> dict:
+    """The run header of ``OUT/log.jsonl`` (what the frames were made from), or {} without a readable one."""
+    try:
+        with open(Path(out) / "log.jsonl") as f:
+            header = json.loads(f.readline())[HEADER_KEY]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return header if isinstance(header, dict) else {}
+
+
 def capture_of(out: Path) -> Path | None:
     """The capture folder a result was made from: the one ``OUT/log.jsonl``'s header names, if it is there."""
-    log = Path(out) / "log.jsonl"
-    if not log.is_file():
-        return None
     try:
-        with open(log) as f:
-            header = json.loads(f.readline())
-        path = Path(header[HEADER_KEY]["capture"])
-    except (OSError, ValueError, KeyError, TypeError):
+        path = Path(_run_header(out)["capture"])
+    except (KeyError, TypeError):
         return None
     return path if path.is_dir() else None
+
+
+def cameras_left_out(out: Path) -> tuple[str, ...]:
+    """The capture's cameras the run of ``out`` did not use (``OUT/log.jsonl``'s header), so the page leaves them out too."""
+    names = _run_header(out).get("cameras_left_out", [])
+    return tuple(str(n) for n in names) if isinstance(names, list) else ()
 
 
 def to_display(up: str, units: str) -> np.ndarray:
@@ -90,12 +101,13 @@ def surface_points(occupancy: np.ndarray) -> np.ndarray:
     return np.argwhere(occupancy & ~inner)
 
 
-def hull_points(capture: Path, frames: list[int], grid_height: int, up: str, units: str) -> list[np.ndarray | None]:
-    """Per frame, world points on the visual hull's surface (at most :data:`HULL_POINTS`; None if it fails)."""
+def hull_points(capture: Path, frames: list[int], grid_height: int, up: str, units: str, exclude: tuple[str, ...] = ()) -> list[np.ndarray | None]:
+    """Per frame, world points on the visual hull's surface (at most :data:`HULL_POINTS`; None if it fails),
+    carved without the cameras of ``exclude``."""
     from hullpose.io.capture import open_capture
     from hullpose.pipeline import PipelineOptions, Reconstructor
 
-    cap = open_capture(capture, up=up, units=units)
+    cap = open_capture(capture, up=up, units=units, exclude=exclude)
     rec = Reconstructor(cap, PipelineOptions(grid_height=grid_height))
     rng = np.random.default_rng(0)
     out: list[np.ndarray | None] = []
@@ -113,12 +125,12 @@ def hull_points(capture: Path, frames: list[int], grid_height: int, up: str, uni
     return out
 
 
-def camera_glyphs(capture: Path, up: str, units: str) -> list[dict]:
-    """:func:`camera_glyph` of every camera of the capture, 25 cm deep, in the page's coordinates."""
+def camera_glyphs(capture: Path, up: str, units: str, exclude: tuple[str, ...] = ()) -> list[dict]:
+    """:func:`camera_glyph` of every camera of the capture but those of ``exclude``, 25 cm deep, in the page's coordinates."""
     from hullpose.io.capture import open_capture
 
     m = to_display(up, units)
-    cap = open_capture(capture, up=up, units=units)
+    cap = open_capture(capture, up=up, units=units, exclude=exclude)
     glyphs = [camera_glyph(c, 0.25 / metres_per_unit(units)) for c in cap.cameras]
     cap.close()
     return [{**g, "center": m @ g["center"], "corners": g["corners"] @ m.T} for g in glyphs]
@@ -153,8 +165,9 @@ def build_scene(out: Path, capture: Path | None = None, *, hull: bool = False, g
     m = to_display(up, units)
     shown = points @ m.T
     fps = float(header.get("fps") or DEFAULT_FPS)
-    cameras = [] if capture is None else camera_glyphs(capture, up, units)
-    hulls = [] if not (hull and capture is not None) else hull_points(capture, frames, grid_height, up, units)
+    left_out = cameras_left_out(out) if capture is not None else ()
+    cameras = [] if capture is None else camera_glyphs(capture, up, units, left_out)
+    hulls = [] if not (hull and capture is not None) else hull_points(capture, frames, grid_height, up, units, left_out)
     centre = np.nanmean(shown.reshape(-1, 3), axis=0) if np.isfinite(shown).any() else np.array([0.0, 0.0, 1.0])
     spread = [np.linalg.norm(g["center"][:2] - centre[:2]) for g in cameras] or [2.0]
     index = {n: i for i, n in enumerate(header["keypoints"])}
