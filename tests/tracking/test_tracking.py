@@ -95,6 +95,20 @@ def test_bone_lengths_come_out_within_a_centimetre_despite_outliers():
     assert errors(result.keypoints, truth).max() < 0.05
 
 
+def test_a_pelvis_that_leaves_the_trunk_for_several_frames_is_not_followed():
+    """A deep squat on noisy masks: the per-frame pelvis and hips, extrapolated from folded thighs, sit
+    15 cm too high for 7 frames under a right chest. The trunk's bone says one of its ends is wrong;
+    the pelvis and its hips are then weak evidence, and the track keeps them on the body."""
+    truth = walk(40)
+    kp = observed(truth, 0.01, seed=9)
+    hips = [INDEX["pelvis"], INDEX["left_hip"], INDEX["right_hip"]]
+    kp[15:22, hips, 2] += 0.15
+    result = track(list(range(40)), kp, FPS)
+    pelvis_err = np.linalg.norm(result.keypoints[15:22, INDEX["pelvis"], :3] - truth[15:22, INDEX["pelvis"]], axis=-1)
+    assert pelvis_err.max() < 0.03, pelvis_err.round(3)  # 1.4 cm; it had followed them to 8.8 cm
+    assert np.all(result.keypoints[15:22, hips, 3] < 0.9)  # taken from the fit, not from that evidence
+
+
 def test_missing_frames_between_tracked_ones_are_filled_and_flagged():
     truth = walk(40)
     kp = observed(truth, 0.01, seed=4)

@@ -23,6 +23,8 @@ _TRUNK = frozenset(INDEX[n] for n in ("head", "neck", "chest", "pelvis"))
 #: Where the limbs hang from the trunk: placed from the trunk's own cues (its cross-sections, a rigid
 #: pelvis), so a limb's wrong bone says nothing about them.
 _LIMB_ROOTS = frozenset(INDEX[f"{side}_{part}"] for side in ("left", "right") for part in ("shoulder", "hip"))
+_PELVIS = INDEX["pelvis"]
+_HIPS = (INDEX["left_hip"], INDEX["right_hip"])
 
 
 def _bone_samples(points: np.ndarray, j: int) -> np.ndarray:
@@ -57,25 +59,35 @@ def stature_of(lengths: np.ndarray) -> float:
 
 def length_outliers(points: np.ndarray, lengths: np.ndarray, tolerance: float) -> np.ndarray:
     """(F, K) True for both ends of a bone that is off the sequence's length by more than ``tolerance``
-    (keypoint units), and for every keypoint further down the same limb; but not for the trunk's
-    keypoints or the limbs' roots (shoulders, hips), which come from the trunk's own cues.
+    (keypoint units), and for every keypoint further down the same limb; but not for the limbs' roots
+    (shoulders, hips), which come from the trunk's own cues, nor for the trunk's keypoints, when the
+    bone is a limb's.
 
     A bone of the wrong length says that one of its ends is wrong, not which: an elbow the per-frame
     method put inside the chest makes a right hand's forearm too short, and blaming the hand alone
     leaves the wrong elbow trusted (on kick's guard a wrong hand that happened to fit it was followed
     instead of the right ones); and a wrongly placed elbow makes the hand after it suspect too (on a
-    squat's hands resting on the knees, both are wrong).
+    squat's hands resting on the knees, both are wrong). The trunk's own bones (pelvis to chest, chest
+    to neck, neck to head) blame both of their ends too, and a suspect pelvis its hips, which are placed
+    around it: in a deep squat on noisy masks the pelvis, extrapolated from folded thighs, sat 150-180
+    mm too high for 7 frames under a right chest, and only the chest had been blamed.
     """
     out = np.zeros(points.shape[:2], bool)
+    pelvis_suspect = np.zeros(points.shape[0], bool)
     for j in BONE_JOINTS:  # parents first, so a suspect joint passes it on down its limb
         a, b = bone_start(j), KEYPOINT_OF_JOINT[j]
         d = np.linalg.norm(points[:, b] - points[:, a], axis=1)
         wrong = np.abs(d - lengths[j]) > tolerance
         out[:, b] |= wrong
-        if a not in _TRUNK:
+        if a in _TRUNK and b in _TRUNK:
+            out[:, a] |= wrong
+            if a == _PELVIS:
+                pelvis_suspect |= wrong
+        elif a not in _TRUNK:
             if a not in _LIMB_ROOTS:
                 out[:, a] |= wrong
             out[:, b] |= out[:, a]
+    out[:, list(_HIPS)] |= pelvis_suspect[:, None]  # the hips only: the legs below them have their own bones
     return out
 
 
