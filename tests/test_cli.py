@@ -133,6 +133,8 @@ def test_info_reports_missing_frames(capture, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "2 common to all cameras" in out
     assert "camera 02: 1 frame(s) missing (1)" in out
+    assert main(["run", str(cap), "-o", str(tmp_path / "res"), *GRID, "--no-track"]) == EXIT_OK
+    assert "hullpose: warning: camera 02: 1 frame(s) missing (1)" in capsys.readouterr().err  # run says so too
 
 
 def test_a_camera_without_data_is_left_out_with_a_warning(capture, tmp_path, capsys):

@@ -641,6 +641,8 @@ def _demo_pictures(cap: Capture, res_dir: Path, grid_height: int) -> tuple[Path,
 
 def cmd_run(args, console: Console, err: Console) -> int:
     cap = _open(args)
+    for line in cap.frame_report():  # what hullpose info lists in full: the run should not hide it
+        err.print(f"hullpose: warning: {line}", markup=False, highlight=False, soft_wrap=True)
     options = _options(args, cap)
     frames = parse_frames(args.frames, cap.frames)
     cap.fps = args.fps or known_fps(cap)[0]

@@ -94,6 +94,20 @@ def test_a_video_cut_short_leaves_its_camera_out(capture_copy):
     cap.close()
 
 
+def test_a_video_at_another_frame_rate_is_reported(capture_copy):
+    shutil.rmtree(capture_copy / "images")
+    (capture_copy / "videos").mkdir()
+    for ci in range(CAPTURE_CAMERAS):
+        fps = 20.0 if ci == 2 else 25.0
+        _write_video(capture_copy / "videos" / f"{ci + 1:02d}.mp4", [_frame_pattern(f, ci) for f in range(CAPTURE_FRAMES)], fps=fps)
+    cap = open_capture(capture_copy)
+    assert cap.fps == pytest.approx(25.0) and [s.video_fps for s in cap.sources] == pytest.approx([25.0, 25.0, 20.0, 25.0])
+    assert cap.frame_report() == ["camera 03: 03.mp4 runs at 20 fps, camera 01's at 25: frames are matched by their position in the video, so these drift apart in time"]
+    with pytest.raises(CaptureError, match="03.mp4 runs at 20 fps"):
+        open_capture(capture_copy, strict_frames=True)
+    cap.close()
+
+
 def test_excluded_cameras_are_not_used(capture_copy):
     cap = open_capture(capture_copy, exclude=["01", "04"])
     assert cap.cameras.names == ["02", "03"] and [s.name for s in cap.sources] == ["02", "03"]

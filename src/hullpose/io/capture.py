@@ -210,6 +210,8 @@ class CameraSource:
     video_frames: int = 0
     #: The container's frame count (it may claim more frames than decode).
     video_claimed: int = 0
+    #: The video's frame rate as its container says (None without a video or a rate).
+    video_fps: float | None = None
     background: Path | None = None
 
     @property
@@ -266,8 +268,9 @@ class Capture:
         return sorted(common)
 
     def frame_report(self) -> list[str]:
-        """One line per camera whose frames differ from the others' (missing or extra), and per video that
-        decodes fewer frames than its container says (once counted), else empty."""
+        """One line per camera whose frames differ from the others' (missing or extra), per video that
+        decodes fewer frames than its container says (once counted), and per video whose frame rate is not
+        the others' (:meth:`_rate_report`), else empty."""
         all_frames = set.union(*(s.frames for s in self.sources))
         lines = [
             f"camera {s.name}: {s.video.name} decodes {s.video_frames} of the {s.video_claimed} frames its container says"
@@ -278,7 +281,21 @@ class Capture:
             missing = sorted(all_frames - s.frames)
             if missing:
                 lines.append(f"camera {s.name}: {len(missing)} frame(s) missing ({_ranges(missing)})")
-        return lines
+        return lines + self._rate_report()
+
+    def _rate_report(self) -> list[str]:
+        """One line per video whose frame rate differs from the first video's by more than 0.5 %: its
+        frames are matched to the others' by position, so they drift apart in time."""
+        rated = [s for s in self.sources if s.video_fps]
+        if not rated:
+            return []
+        ref = rated[0]
+        return [
+            f"camera {s.name}: {s.video.name} runs at {s.video_fps:g} fps, camera {ref.name}'s at {ref.video_fps:g}: "
+            "frames are matched by their position in the video, so these drift apart in time"
+            for s in rated[1:]
+            if abs(s.video_fps - ref.video_fps) > 0.005 * ref.video_fps
+        ]
 
     def count_video_frames(self) -> None:
         """Count every video's frames by decoding them (a container may claim more): :attr:`frames` and
@@ -464,7 +481,7 @@ def _camera_source(root: Path, name: str) -> tuple[CameraSource, float | None, s
         except CaptureError as exc:
             return src, None, str(exc)
         src.video_frames = src.video_claimed = reader.frame_count
-        fps = reader.fps
+        fps = src.video_fps = reader.fps
         reader.close()
     if not src.frames:
         return src, None, f"{root}: camera {name} is in the calibration but has no frames (no mask/{name}/, images/{name}/ or videos/{name}.*)"
