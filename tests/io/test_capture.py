@@ -76,6 +76,10 @@ def test_camera_without_frames_is_left_out_while_enough_remain(capture_copy):
             assert cap.frames == list(range(CAPTURE_FRAMES))
     with pytest.raises(CaptureError, match="camera 03 .*no frames.*camera 04 .*no frames.*leaving 2 usable camera"):
         open_capture(capture_copy)
+    shutil.rmtree(capture_copy / "mask")
+    shutil.rmtree(capture_copy / "images")  # a capture in the wrong layout: one line, not one per camera
+    with pytest.raises(CaptureError, match=r"camera 01 .*no frames.*camera 02 .*no frames[^;]*; and 2 other camera\(s\) likewise \(leaving 0"):
+        open_capture(capture_copy)
 
 
 def test_a_video_cut_short_leaves_its_camera_out(capture_copy):

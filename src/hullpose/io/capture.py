@@ -496,7 +496,9 @@ def _without(group: CameraGroup, left_out: dict[str, str], root: Path) -> Camera
     kept = [c for c in group if c.name not in left_out]
     unreadable = {n: why for n, why in left_out.items() if why != EXCLUDED}
     if unreadable and len(kept) < MIN_CAMERAS:
-        raise CaptureError("; ".join(unreadable.values()) + f" (leaving {len(kept)} usable camera(s), fewer than {MIN_CAMERAS})")
+        why = list(unreadable.values())
+        more = f"; and {len(why) - 2} other camera(s) likewise" if len(why) > 2 else ""
+        raise CaptureError("; ".join(why[:2]) + more + f" (leaving {len(kept)} usable camera(s), fewer than {MIN_CAMERAS})")
     if not kept:
         raise CaptureError(f"{root}: every camera is excluded")
     return CameraGroup(kept, up=group.up, units=group.units)
