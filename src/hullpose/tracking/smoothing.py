@@ -111,7 +111,9 @@ def whittaker(y: np.ndarray, weights: np.ndarray, lam: float) -> np.ndarray:
     return _whittaker_kernel(np.ascontiguousarray(y), np.asarray(weights, float), float(lam), *_second_difference_gram(len(y)))
 
 
-def robust_smooth(y: np.ndarray, weights: np.ndarray, lam: float, scale: float, iterations: int = 5) -> tuple[np.ndarray, np.ndarray]:
+def robust_smooth(
+    y: np.ndarray, weights: np.ndarray, lam: float, scale: float, iterations: int = 5, gram: tuple | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """A trajectory smoothed with outliers down-weighted, and the weights the evidence ended with.
 
     Parameters
@@ -124,6 +126,8 @@ def robust_smooth(y: np.ndarray, weights: np.ndarray, lam: float, scale: float, 
         Acceleration penalty (:func:`penalty_for_cutoff`).
     scale : float
         Residual (keypoint units) at which a sample's weight halves.
+    gram : tuple, optional
+        ``_second_difference_gram(F)``, when the caller smooths many trajectories of one length.
 
     Returns
     -------
@@ -139,7 +143,7 @@ def robust_smooth(y: np.ndarray, weights: np.ndarray, lam: float, scale: float, 
     yy = np.where(ok[:, None], y, 0.0)
     if len(y) < 3:
         return yy, w0
-    return _robust_kernel(yy, w0, float(lam), float(scale), iterations, *_second_difference_gram(len(y)))
+    return _robust_kernel(yy, w0, float(lam), float(scale), iterations, *(gram or _second_difference_gram(len(y))))
 
 
 def kept_half(weights: np.ndarray, prior: np.ndarray) -> np.ndarray:
@@ -153,6 +157,7 @@ def smooth_keypoints(points: np.ndarray, evidence: np.ndarray, lam: float, scale
     prior weights ``evidence`` (F, K) give (F, K, 3) positions and (F, K) final weights."""
     sm = np.empty(np.shape(points))
     w = np.empty(np.shape(evidence))
+    gram = _second_difference_gram(len(sm)) if len(sm) >= 3 else None  # one per length: np.add.at is slow
     for k in range(sm.shape[1]):
-        sm[:, k], w[:, k] = robust_smooth(points[:, k], evidence[:, k], lam, scale)
+        sm[:, k], w[:, k] = robust_smooth(points[:, k], evidence[:, k], lam, scale, gram=gram)
     return sm, w
