@@ -66,6 +66,30 @@ def test_files_round_trip_and_evaluate(tmp_path):
     assert ev.mpjpe_mm == pytest.approx(10 * np.sqrt(3), rel=1e-3)
 
 
+def test_offsets_are_given_in_the_persons_own_axes():
+    """A head 40 mm in front of the truth and a foot 20 mm to the person's right and 10 mm up: the same
+    offsets whichever way the person faces (their hips give left), and with another up axis."""
+    for heading in (0.0, 90.0, 200.0):
+        c, s = np.cos(np.radians(heading)), np.sin(np.radians(heading))
+        facing, left = np.array([c, s, 0.0]), np.array([-s, c, 0.0])
+        gt = _gt(3)
+        gt[:, INDEX["left_hip"]] = gt[:, INDEX["pelvis"]] + 0.1 * left
+        gt[:, INDEX["right_hip"]] = gt[:, INDEX["pelvis"]] - 0.1 * left + [0, 0, 0.03]  # a tilted pelvis still says left
+        pred = np.concatenate([gt.copy(), np.ones((3, 18, 1))], axis=-1)
+        pred[:, INDEX["head"], :3] += 0.040 * facing
+        pred[:, INDEX["right_foot"], :3] += -0.020 * left + [0, 0, 0.010]
+        ev = evaluate_arrays(pred, gt)
+        np.testing.assert_allclose(ev.per_keypoint_offset_mm["head"], (40, 0, 0), atol=1e-6)
+        np.testing.assert_allclose(ev.per_keypoint_offset_mm["right_foot"], (0, -20, 10), atol=1e-6)
+        np.testing.assert_allclose(ev.per_keypoint_offset_mm["neck"], (0, 0, 0), atol=1e-6)
+    to_y_up = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # a rotation: z up becomes y up
+    turned = np.concatenate([pred[..., :3] @ to_y_up.T, pred[..., 3:]], axis=-1)
+    yup = evaluate_arrays(turned, gt @ to_y_up.T, up=np.array([0.0, 1.0, 0.0]))
+    np.testing.assert_allclose(yup.per_keypoint_offset_mm["head"], (40, 0, 0), atol=1e-6)
+    np.testing.assert_allclose(yup.per_keypoint_offset_mm["right_foot"], (0, -20, 10), atol=1e-6)
+    assert "mean offset mm:" in ev.table() and "forward" in ev.table()
+
+
 def test_sequence_metrics_have_known_answers():
     gt = np.zeros((5, 18, 3))
     gt[:, :, 0] = np.arange(5)[:, None] * 0.01  # moving at constant speed: no acceleration

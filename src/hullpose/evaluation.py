@@ -2,17 +2,21 @@
 over a sequence: acceleration error, frames gone wrong, the spread of the bones' lengths.
 
 Errors are Euclidean distances per keypoint and frame, reported in millimetres (the files' ``units``
-say what one coordinate unit is: ``m``, ``cm`` or ``mm``).
+say what one coordinate unit is: ``m``, ``cm`` or ``mm``). Each keypoint's mean signed offset is also
+given in the person's own axes (forward, to their left, up; from the ground truth's hips and the up
+axis): a constant offset there is a difference of definition (where a marker set puts the head's
+centre, say), which no tracking removes.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from hullpose.errors import HullposeError
+from hullpose.io.cameras import up_vector
 from hullpose.io.keypoints import BONES, INDEX, KEYPOINT_NAMES, MIRROR, read_keypoints
 
 _TO_MM = {"m": 1000.0, "cm": 10.0, "mm": 1.0}
@@ -36,6 +40,9 @@ class Evaluation:
     over_100: float = 0.0
     #: The largest standard deviation over the frames of a limb bone's length, mm (0: one skeleton).
     bone_spread_mm: float = float("nan")
+    #: Per keypoint, the mean of (prediction - truth) in the person's own axes: forward, to their left,
+    #: up (mm; see :func:`person_axes`).
+    per_keypoint_offset_mm: dict[str, tuple[float, float, float]] = field(default_factory=dict)
 
     def table(self) -> str:
         lines = [
@@ -43,18 +50,21 @@ class Evaluation:
             f"PCK@100 {100 * self.pck100:.1f} %  presence {100 * self.presence:.1f} %  L/R swapped {100 * self.swapped:.1f} %",
             f"acceleration error {self.accel_mm:.1f} mm/frame²  frames over 100 mm {100 * self.over_100:.1f} %  "
             f"limb bone length spread {self.bone_spread_mm:.1f} mm",
-            f"{'keypoint':<16}{'error mm':>10}{'present %':>11}",
+            f"{'keypoint':<16}{'error mm':>10}{'present %':>11}   mean offset mm: {'forward':>8}{'left':>8}{'up':>8}",
         ]
         for n in KEYPOINT_NAMES:
-            lines.append(f"{n:<16}{self.per_keypoint_mm[n]:>10.1f}{100 * self.per_keypoint_presence[n]:>11.1f}")
+            fwd, left, up = self.per_keypoint_offset_mm.get(n, (np.nan,) * 3)
+            lines.append(f"{n:<16}{self.per_keypoint_mm[n]:>10.1f}{100 * self.per_keypoint_presence[n]:>11.1f}{'':>19}{fwd:>8.1f}{left:>8.1f}{up:>8.1f}")
         return "\n".join(lines)
 
 
-def evaluate_arrays(pred: np.ndarray, gt: np.ndarray, *, to_mm: float = 1000.0, frames: list[int] | None = None) -> Evaluation:
+def evaluate_arrays(
+    pred: np.ndarray, gt: np.ndarray, *, to_mm: float = 1000.0, frames: list[int] | None = None, up: np.ndarray = np.array([0.0, 0.0, 1.0])
+) -> Evaluation:
     """Compare (F, 18, 4) predictions (confidence 0 = missing) with (F, 18, >=3) ground truth.
 
     ``frames``: the frame numbers of the rows (default: consecutive), for the acceleration error, which
-    only uses three frames in a row."""
+    only uses three frames in a row. ``up``: the world's up direction, for the offsets in the person's axes."""
     pred = np.asarray(pred, float)
     gt = np.asarray(gt, float)[..., :3]
     if pred.shape[:2] != gt.shape[:2]:
@@ -86,7 +96,34 @@ def evaluate_arrays(pred: np.ndarray, gt: np.ndarray, *, to_mm: float = 1000.0, 
         accel_mm=_acceleration_error(np.where(valid[..., None], pred[..., :3], np.nan), gt, frames) * to_mm,
         over_100=_share_over(err, valid, 100.0),
         bone_spread_mm=_bone_spread(np.where(present[..., None], pred[..., :3], np.nan)) * to_mm,
+        per_keypoint_offset_mm=_offsets_in_person_axes(pred[..., :3], gt, valid, up, to_mm),
     )
+
+
+def person_axes(gt: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(F, 3) unit forward and left directions of the person in ground truth (F, 18, 3): left along the
+    hips (left hip minus right hip) level with the floor, forward = left x up; NaN where the hips are
+    missing or one above the other."""
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    left = gt[:, INDEX["left_hip"]] - gt[:, INDEX["right_hip"]]
+    left = left - (left @ up)[:, None] * up
+    n = np.linalg.norm(left, axis=1, keepdims=True)
+    left = np.where(n > 1e-9, left / np.where(n > 1e-9, n, 1.0), np.nan)
+    return np.cross(left, up), left
+
+
+def _offsets_in_person_axes(pred: np.ndarray, gt: np.ndarray, valid: np.ndarray, up: np.ndarray, to_mm: float) -> dict[str, tuple[float, float, float]]:
+    """Per keypoint, the mean (forward, left, up) components of pred - gt over its valid frames, mm."""
+    forward, left = person_axes(gt, up)
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    d = pred - gt
+    parts = np.stack([np.einsum("fkc,fc->fk", d, forward), np.einsum("fkc,fc->fk", d, left), d @ up], axis=-1)  # (F, K, 3)
+    ok = valid & np.isfinite(parts).all(axis=-1)
+    out = {}
+    for j, n in enumerate(KEYPOINT_NAMES):
+        mean = parts[ok[:, j], j].mean(axis=0) * to_mm if ok[:, j].any() else np.full(3, np.nan)
+        out[n] = (float(mean[0]), float(mean[1]), float(mean[2]))
+    return out
 
 
 def per_keypoint_table(per_capture: dict[str, dict[str, float]]) -> str:
@@ -137,7 +174,12 @@ def evaluate_files(result: Path, ground_truth: Path) -> Evaluation:
     PCK counts a missing keypoint as wrong; MPJPE is over the keypoints that were found.
     """
     frames, pred, gt, to_mm = common_frames(result, ground_truth)
-    return evaluate_arrays(pred, gt, to_mm=to_mm, frames=frames)
+    up = read_keypoints(result)[2].get("up", "+z")
+    try:
+        up_dir = up_vector(str(up))
+    except ValueError as exc:
+        raise HullposeError(f"{result}: {exc}") from None
+    return evaluate_arrays(pred, gt, to_mm=to_mm, frames=frames, up=up_dir)
 
 
 def keypoint_errors(result: Path, ground_truth: Path) -> tuple[list[int], np.ndarray]:
