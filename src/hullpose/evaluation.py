@@ -173,18 +173,13 @@ def evaluate_files(result: Path, ground_truth: Path) -> Evaluation:
 
     PCK counts a missing keypoint as wrong; MPJPE is over the keypoints that were found.
     """
-    frames, pred, gt, to_mm = common_frames(result, ground_truth)
-    up = read_keypoints(result)[2].get("up", "+z")
-    try:
-        up_dir = up_vector(str(up))
-    except ValueError as exc:
-        raise HullposeError(f"{result}: {exc}") from None
-    return evaluate_arrays(pred, gt, to_mm=to_mm, frames=frames, up=up_dir)
+    frames, pred, gt, to_mm, up = common_frames(result, ground_truth)
+    return evaluate_arrays(pred, gt, to_mm=to_mm, frames=frames, up=up)
 
 
 def keypoint_errors(result: Path, ground_truth: Path) -> tuple[list[int], np.ndarray]:
     """The common frames and (F, 18) each keypoint's error there, millimetres (NaN where it is missing)."""
-    frames, pred, gt, to_mm = common_frames(result, ground_truth)
+    frames, pred, gt, to_mm, _ = common_frames(result, ground_truth)
     present, err = _found_and_errors(pred, gt, to_mm)
     return frames, np.where(present, err, np.nan)
 
@@ -196,9 +191,9 @@ def _found_and_errors(pred: np.ndarray, gt: np.ndarray, to_mm: float) -> tuple[n
     return present, np.linalg.norm(pred[..., :3] - gt[..., :3], axis=-1) * to_mm
 
 
-def common_frames(result: Path, ground_truth: Path) -> tuple[list[int], np.ndarray, np.ndarray, float]:
-    """The frames both files have, the result's and the truth's (F, 18, 4) keypoints there, and millimetres
-    per unit of their (equal) units."""
+def common_frames(result: Path, ground_truth: Path) -> tuple[list[int], np.ndarray, np.ndarray, float, np.ndarray]:
+    """The frames both files have, the result's and the truth's (F, 18, 4) keypoints there, millimetres
+    per unit of their (equal) units, and the result's up direction (its header's ``up``, +z if none)."""
     rf, rk, rh = read_keypoints(result)
     gf, gk, gh = read_keypoints(ground_truth)
     ru, gu = rh.get("units", "m"), gh.get("units", "m")
@@ -211,4 +206,8 @@ def common_frames(result: Path, ground_truth: Path) -> tuple[list[int], np.ndarr
     gi = {f: i for i, f in enumerate(gf)}
     pred = rk[[ri[f] for f in common]]
     gt = gk[[gi[f] for f in common]]
-    return common, pred, gt, _TO_MM.get(ru, 1.0)
+    try:
+        up = up_vector(str(rh.get("up", "+z")))
+    except ValueError as exc:
+        raise HullposeError(f"{result}: {exc}") from None
+    return common, pred, gt, _TO_MM.get(ru, 1.0), up
