@@ -175,13 +175,15 @@ def shoulders(sub: np.ndarray, neck: np.ndarray, pelvis: np.ndarray, right: np.n
         side = slab & (sign * x > 0)
         if side.sum() < 5:
             return None
-        shoulder = _shoulder(centre, x, y, side, sign, torso_depth, H, rp, fp)
+        edge = min(float(np.percentile(sign * x[side], 98)), SHOULDER_HALF_WIDTH * H)  # the lateral place, whatever is left out
+        shoulder = _shoulder(centre, x, y, side, sign, edge, torso_depth, H, rp, fp)
         if elbow is not None and np.linalg.norm((elbow - centre) - ((elbow - centre) @ t) * t) > ARM_AWAY * H:
+            elbow = np.asarray(elbow, float)
             for _ in range(UPPER_ARM_PASSES):
-                kept = side & _without_upper_arm(rel + centre, shoulder, np.asarray(elbow, float), H)
+                kept = side & _without_upper_arm(rel + centre, shoulder, elbow, H)
                 if kept.sum() < 5:
                     break
-                shoulder = _shoulder(centre, x, y, kept, sign, torso_depth, H, rp, fp, lateral_from=side)
+                shoulder = _shoulder(centre, x, y, kept, sign, edge, torso_depth, H, rp, fp)
         out.append(shoulder)
     return out
 
@@ -201,10 +203,9 @@ def _without_upper_arm(points: np.ndarray, shoulder: np.ndarray, elbow: np.ndarr
     return np.linalg.norm(rel - u[:, None] * bone, axis=1) > UPPER_ARM_RADIUS * H
 
 
-def _shoulder(centre, x, y, side, sign: float, torso_depth: float, H: float, rp, fp, lateral_from: np.ndarray | None = None) -> np.ndarray:
-    """One shoulder of the section around ``centre``: inset from its outer edge, at its outer part's depth
-    (the edge of the points ``lateral_from``, when given, else of ``side``)."""
-    edge = min(float(np.percentile(sign * x[side if lateral_from is None else lateral_from], 98)), SHOULDER_HALF_WIDTH * H)
+def _shoulder(centre, x, y, side, sign: float, edge: float, torso_depth: float, H: float, rp, fp) -> np.ndarray:
+    """One shoulder of the section around ``centre``: inset from the section's outer ``edge`` on that side,
+    at the depth of the outer part of the points ``side``."""
     lateral = max(edge - SHOULDER_INSET * H, 0.0)
     # the section's depth on that side, from its outer half but not from what lies beyond the chest's
     # front or back (an arm held forward at shoulder height, waving, is no shoulder)
