@@ -14,10 +14,11 @@ from hullpose.io.keypoints import INDEX, MIRROR
 from hullpose.tracking import TrackingError, TrackingParams, track
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths
 from hullpose.tracking.labels import LABELLINGS
+from hullpose.tracking.medial_fit import middle_joint_circle
 from hullpose.tracking.online import track_online
 from hullpose.tracking.smoothing import penalty_for_cutoff, whittaker
 
-from walker_sequences import FPS, errors, observed, walk
+from walker_sequences import FPS, errors, guard, kicked, observed, walk
 
 
 def test_swapped_labels_are_restored():
@@ -141,6 +142,41 @@ def test_a_jump_in_the_evidence_is_followed():
     result = track(list(range(60)), observed(truth, 0.01, seed=5), FPS)
     err = errors(result.keypoints, truth)
     assert np.median(err[:25]) < 0.02 and np.median(err[36:]) < 0.02  # back on the evidence within 0.2 s
+
+
+@pytest.mark.parametrize("tracker", [track, track_online], ids=["offline", "online"])
+def test_a_kicked_foot_is_not_cut_short(tracker):
+    """A foot at a kick's peak moves 34 cm a frame (the shared kick's reaches 30); smoothed in the room it
+    was taken for an outlier and cut 10 cm short (12.8 online). Smoothed as its offset from the ankle,
+    it keeps up."""
+    truth = kicked(40, peak=20, width=3.0)
+    result = tracker(list(range(40)), observed(truth, 0.01, seed=4), FPS)
+    foot = np.linalg.norm(result.keypoints[:, INDEX["right_foot"], :3] - truth[:, INDEX["right_foot"]], axis=-1)
+    assert foot.max() < 0.065, foot.max().round(3)  # 4.0 cm offline, 5.3 online
+
+
+@pytest.mark.parametrize("tracker, worst", [(track, 0.06), (track_online, 0.075)], ids=["offline", "online"])
+def test_a_hand_taken_for_the_other_is_not_followed(tracker, worst):
+    """In a guard the per-frame method can lose an arm and find both hand ends on the other: for 4 frames
+    the left hand's evidence sits on its forearm and the right hand's where the left hand is, with a
+    right elbow that makes its bones the right length. The right hand's evidence lies on the left
+    hand's track where the left hand's own was rejected, so it is the left hand's, and the right hand
+    is bridged from its neighbours (it had followed to 11.5 cm off, 10.6 online)."""
+    truth = guard(30)
+    kp = observed(truth, 0.01, seed=5)
+    right_hand, right_elbow, right_shoulder = INDEX["right_hand"], INDEX["right_elbow"], INDEX["right_shoulder"]
+    left_hand, left_elbow = INDEX["left_hand"], INDEX["left_elbow"]
+    upper = np.linalg.norm(truth[0, right_elbow] - truth[0, right_shoulder])
+    lower = np.linalg.norm(truth[0, right_hand] - truth[0, right_elbow])
+    for f in range(10, 14):
+        kp[f, right_hand, :3] = truth[f, left_hand] + [0.005, 0.0, 0.0]
+        circle = middle_joint_circle(truth[f, right_shoulder], truth[f, left_hand], upper, lower)
+        kp[f, right_elbow, :3] = circle[np.argmax(circle[:, 1])]  # the most forward elbow that reaches it
+        kp[f, left_hand, :3] = 0.5 * (truth[f, left_hand] + truth[f, left_elbow])
+    result = tracker(list(range(30)), kp, FPS)
+    hand = np.linalg.norm(result.keypoints[10:14, right_hand, :3] - truth[10:14, right_hand], axis=-1)
+    assert hand.max() < worst, hand.round(3)  # 5.2 cm offline, 6.8 online
+    assert np.all(result.keypoints[10:14, right_hand, 3] < 0.9)  # from the fit, not from that evidence
 
 
 def test_a_lost_track_starts_again_from_the_evidence():

@@ -4,7 +4,9 @@ bones), with noise, and the per-frame error of a result against them."""
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
+from hullpose.io.keypoints import INDEX
 from hullpose.synthetic import motion_pose, pose_keypoints
 
 FPS = 30.0
@@ -29,3 +31,28 @@ def observed(truth: np.ndarray, noise: float, seed: int = 0) -> np.ndarray:
 def errors(tracked: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """(F,) mean keypoint error per frame, metres."""
     return np.linalg.norm(tracked[..., :3] - truth, axis=-1).mean(axis=1)
+
+
+def guard(frames: int) -> np.ndarray:
+    """(F, 18, 3) a walk with both arms held up in a boxer's guard: elbows below and before the shoulders,
+    hands before the chin 12 cm apart (the walker heads along +y, its left is -x)."""
+    truth = walk(frames)
+    for side, inward in (("left", 1.0), ("right", -1.0)):
+        shoulder = truth[:, INDEX[f"{side}_shoulder"]]
+        truth[:, INDEX[f"{side}_elbow"]] = shoulder + [0.0, 0.12, -0.24]
+        truth[:, INDEX[f"{side}_hand"]] = shoulder + [inward * 0.115, 0.28, 0.05]
+    return truth
+
+
+def kicked(frames: int, peak: int, width: float) -> np.ndarray:
+    """(F, 18, 3) a walk whose right leg kicks forward: swung 100 degrees up about the hip and back, a
+    Gaussian pulse in time of ``width`` frames around frame ``peak``."""
+    truth = walk(frames)
+    hip = INDEX["right_hip"]
+    leg = [INDEX[f"right_{p}"] for p in ("knee", "ankle", "foot")]
+    theta = np.radians(100.0) * np.exp(-0.5 * ((np.arange(frames) - peak) / width) ** 2)
+    for f in range(frames):
+        lateral = truth[f, INDEX["left_hip"]] - truth[f, hip]
+        swing = Rotation.from_rotvec(-theta[f] * lateral / np.linalg.norm(lateral))
+        truth[f, leg] = truth[f, hip] + swing.apply(truth[f, leg] - truth[f, hip])
+    return truth

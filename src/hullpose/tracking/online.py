@@ -35,10 +35,11 @@ import numpy as np
 from hullpose.body.kinematics import Skeleton, forward_kinematics, inverse_kinematics, joint_keypoints
 from hullpose.hull.sketch import HullSketch
 from hullpose.io.skeleton_file import Motion
+from hullpose.tracking.borrowed import borrowed_evidence
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, LABELLINGS, forward_step, step_costs, swap_prior
-from hullpose.tracking.smoothing import kept_half, penalty_for_cutoff, smooth_keypoints
-from hullpose.tracking.track import DEFAULT_FPS, WEAK_EVIDENCE, Tracked, TrackingParams, held_pose, hull_evidence, rejected_frames, rough_size
+from hullpose.tracking.smoothing import FEET_ON_ANKLES, kept_half, penalty_for_cutoff, smooth_keypoints
+from hullpose.tracking.track import DEFAULT_FPS, WEAK_EVIDENCE, Tracked, TrackingParams, held_pose, hold_weights, hull_evidence, rejected_frames, rough_size
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,7 @@ class OnlineTracker:
         self._pool: list[tuple[np.ndarray, np.ndarray]] = []  # (points, trusted) of the frames the bones are measured on
         self._lengths: np.ndarray | None = None
         self._settled = False
-        self._smoothed: tuple[np.ndarray, np.ndarray] | None = None  # the last window's fit
+        self._smoothed: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # the last window's fit
         self._since_restart = 0  # frames since the window last restarted
         self._label_cost: np.ndarray | None = None  # (P,) the forward Viterbi cost of each labelling of the last frame with evidence
         self._last_raw: np.ndarray | None = None  # that frame's keypoints as found
@@ -250,37 +251,43 @@ class OnlineTracker:
             self._pool = []
         return pooled
 
-    def _smooth(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The window smoothed: (W, K, 3) positions, (W, K) final weights and the (W, K) evidence weights
-        they started from (confidences, times :data:`~hullpose.tracking.track.WEAK_EVIDENCE` for a wrong bone)."""
+    def _smooth(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The window smoothed: (W, K, 3) positions, (W, K) final weights, the (W, K) evidence weights
+        they started from (confidences, times :data:`~hullpose.tracking.track.WEAK_EVIDENCE` for a wrong
+        bone, 0 where borrowed) and (W, K) where the evidence was the other side's (:mod:`.borrowed`)."""
         pts = np.stack([r.points for r in self._rows])
         conf = np.stack([r.conf for r in self._rows])
         stature = stature_of(self._lengths)
         evidence = conf * np.where(length_outliers(pts, self._lengths, self.params.length_tolerance * stature), WEAK_EVIDENCE, 1.0)
-        sm, w = smooth_keypoints(pts, evidence, self._lam, stature * self.params.outlier_scale)
-        return sm, w, evidence
+        scale = stature * self.params.outlier_scale
+        sm, w = smooth_keypoints(pts, evidence, self._lam, scale, FEET_ON_ANKLES)
+        borrowed = borrowed_evidence(pts, evidence, sm, w, scale)
+        if borrowed.any():  # left out, as offline
+            evidence = np.where(borrowed, 0.0, evidence)
+            sm, w = smooth_keypoints(pts, evidence, self._lam, scale, FEET_ON_ANKLES)
+        return sm, w, evidence, borrowed
 
     def _track_newest(self, hull: HullSketch | None, pooled: bool) -> None:
         """Smooth the window, restart it if the track is lost, refine the newest frame's evidence on the
         hull and smooth again."""
-        sm, w, evidence = self._smooth()
+        sm, w, evidence, borrowed = self._smooth()
         lost_from = self._lost_from(w, evidence)
         self._since_restart += 1
         if lost_from is not None and self._since_restart > self._longest:  # once per lost stretch
             del self._rows[:lost_from]
             self._rows[-1].reinitialised = True
             self._since_restart = 0
-            sm, w, evidence = self._smooth()
+            sm, w, evidence, borrowed = self._smooth()
         newest = self._rows[-1]
-        trusted = kept_half(w, evidence)
+        trusted = kept_half(w, evidence) & ~borrowed
         if np.isfinite(sm[-1]).all() and (newest.medial is not None or hull is not None):
-            self._refine_on_hull(sm[-1], w[-1], trusted[-1], hull)
-            sm, w, evidence = self._smooth()
-            trusted = kept_half(w, evidence)
+            self._refine_on_hull(sm[-1], hold_weights(w[-1], borrowed[-1]), trusted[-1], hull)
+            sm, w, evidence, borrowed = self._smooth()
+            trusted = kept_half(w, evidence) & ~borrowed
         newest.anchor = newest.anchor | trusted[-1]
         if pooled and not self._settled:  # the bones are measured on the refined evidence, where it was trusted
             self._pool[-1] = (newest.points, trusted[-1] | (newest.conf == 0))
-        self._smoothed = (sm, w)
+        self._smoothed = (sm, w, borrowed)
 
     def _lost_from(self, weights: np.ndarray, evidence: np.ndarray) -> int | None:
         """The first row of a stretch of rejected evidence reaching the newest frame and longer than
@@ -298,11 +305,13 @@ class OnlineTracker:
                     break
         return start if len(rejected) - start > self._longest and start > 0 else None
 
-    def _refine_on_hull(self, estimate: np.ndarray, weights: np.ndarray, trusted: np.ndarray, hull: HullSketch | None) -> None:
-        """The newest frame's evidence refined on the hull around the first estimate of its pose
-        (:func:`~hullpose.tracking.track.hull_evidence`), the frame before anchoring the limb-end search."""
+    def _refine_on_hull(self, estimate: np.ndarray, held: np.ndarray, trusted: np.ndarray, hull: HullSketch | None) -> None:
+        """The newest frame's evidence refined on the hull around the first estimate of its pose (held to
+        the bones with weights ``held``; :func:`~hullpose.tracking.track.hull_evidence`), the frame before
+        anchoring the limb-end search. Unlike offline, a borrowed keypoint's evidence is not replaced by the
+        pose: the newest frame's points go on to measure the bones, which would then measure themselves."""
         newest = self._rows[-1]
-        pose = hold_to_lengths(estimate[None], np.maximum(weights[None], 0.05), self._lengths)[0]
+        pose = hold_to_lengths(estimate[None], held[None], self._lengths)[0]
         prev = self._rows[-2] if len(self._rows) > 1 and self._rows[-2].pose is not None else None
         poses = np.stack([prev.pose if prev else np.full((18, 3), np.nan), pose])
         anchors = np.stack([prev.anchor if prev else np.zeros(18, bool), trusted])
@@ -319,11 +328,11 @@ class OnlineTracker:
         row = self._rows[i]
         if self._smoothed is None or not np.isfinite(self._smoothed[0][i]).all():
             return TrackedFrame(row.frame, _no_pose(), "untracked")
-        sm, w = self._smoothed
-        root, rot = inverse_kinematics(held_pose(sm[i][None], np.maximum(w[i][None], 0.05), self._lengths, self.params.limits))
+        sm, w, borrowed = self._smoothed
+        root, rot = inverse_kinematics(held_pose(sm[i][None], hold_weights(w[i], borrowed[i])[None], self._lengths, self.params.limits))
         kp = np.empty((18, 4))
         kp[:, :3] = joint_keypoints(forward_kinematics(Skeleton(self._lengths), root, rot)[0])[0]
-        kp[:, 3] = np.where(kept_half(w[i], row.conf), row.conf, self.params.fitted_confidence)
+        kp[:, 3] = np.where(kept_half(w[i], row.conf) & ~borrowed[i], row.conf, self.params.fitted_confidence)
         row.pose = kp[:, :3].copy()  # where the next frame's limb-end search starts
         if self._history:
             self._poses[row.frame] = (root[0], rot[0])

@@ -15,6 +15,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from hullpose.io.keypoints import INDEX
+
+#: Each foot smoothed as its offset from its ankle: at a kick's peak the foot is the fastest point of the
+#: body, but it moves a short bone's length about the ankle, so its offset from the ankle's track turns
+#: more slowly than its place in the room, and a fast foot is not taken for an outlier and cut short.
+FEET_ON_ANKLES: dict[int, int] = {INDEX[f"{side}_foot"]: INDEX[f"{side}_ankle"] for side in ("left", "right")}
+
 
 def penalty_for_cutoff(cutoff_hz: float, fps: float) -> float:
     """The Whittaker penalty whose response falls to one half at ``cutoff_hz`` for samples at ``fps``."""
@@ -152,12 +159,24 @@ def kept_half(weights: np.ndarray, prior: np.ndarray) -> np.ndarray:
     return (weights >= 0.5 * np.maximum(prior, 1e-12)) & (prior > 0)
 
 
-def smooth_keypoints(points: np.ndarray, evidence: np.ndarray, lam: float, scale: float) -> tuple[np.ndarray, np.ndarray]:
+def smooth_keypoints(
+    points: np.ndarray, evidence: np.ndarray, lam: float, scale: float, relative: dict[int, int] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Every keypoint's trajectory robustly smoothed (:func:`robust_smooth`): ``points`` (F, K, 3) with
-    prior weights ``evidence`` (F, K) give (F, K, 3) positions and (F, K) final weights."""
+    prior weights ``evidence`` (F, K) give (F, K, 3) positions and (F, K) final weights.
+
+    ``relative`` maps a keypoint to the one it is smoothed from (which is not itself in ``relative``): its
+    offset from that one's smoothed trajectory is smoothed, not its place in the room (see
+    :data:`FEET_ON_ANKLES`), where that trajectory is whole."""
     sm = np.empty(np.shape(points))
     w = np.empty(np.shape(evidence))
     gram = _second_difference_gram(len(sm)) if len(sm) >= 3 else None  # one per length: np.add.at is slow
-    for k in range(sm.shape[1]):
-        sm[:, k], w[:, k] = robust_smooth(points[:, k], evidence[:, k], lam, scale, gram=gram)
+    relative = relative or {}
+    for k in sorted(range(sm.shape[1]), key=lambda k: k in relative):
+        base = sm[:, relative[k]] if k in relative else None
+        if base is not None and np.isfinite(base).all():
+            off, w[:, k] = robust_smooth(points[:, k] - base, evidence[:, k], lam, scale, gram=gram)
+            sm[:, k] = base + off
+        else:
+            sm[:, k], w[:, k] = robust_smooth(points[:, k], evidence[:, k], lam, scale, gram=gram)
     return sm, w

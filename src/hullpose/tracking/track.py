@@ -2,8 +2,9 @@
 
 Steps, each in its own module: side labels made continuous (:mod:`.labels`); the person's bone lengths
 measured once (:mod:`.bones`); every keypoint's trajectory smoothed forward and backward with outliers
-down-weighted (:mod:`.smoothing`), keypoints whose bone from their parent has the wrong length counting as
-weak evidence; the poses held to the bone lengths and to the joints' anatomical ranges (:mod:`.limits`)
+down-weighted (:mod:`.smoothing`; a foot as its offset from its ankle), keypoints whose bone from their
+parent has the wrong length counting as weak evidence, and evidence that is the other side's keypoint
+left out (:mod:`.borrowed`); the poses held to the bone lengths and to the joints' anatomical ranges (:mod:`.limits`)
 and turned into joint rotations (:mod:`hullpose.body.kinematics`); given the frames' medial points, the elbows and knees fitted to the
 hull (:mod:`.medial_fit`) and the sequence tracked again. A stretch where the evidence disagrees with the
 track for longer than ``lost_after_s`` splits the sequence: the track is lost, and starts again from the
@@ -29,12 +30,13 @@ from hullpose.errors import HullposeError
 from hullpose.hull.sketch import HullSketch
 from hullpose.io.keypoints import INDEX
 from hullpose.io.skeleton_file import Motion
+from hullpose.tracking.borrowed import borrowed_evidence
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, apply_labels, consistent_labels
 from hullpose.tracking.limits import JointLimits, hold_to_limits
 from hullpose.tracking.hull_fit import elbows_inside_hull
 from hullpose.tracking.medial_fit import fit_to_medial_axis, search_limb_ends
-from hullpose.tracking.smoothing import kept_half, penalty_for_cutoff, smooth_keypoints
+from hullpose.tracking.smoothing import FEET_ON_ANKLES, kept_half, penalty_for_cutoff, smooth_keypoints
 
 #: Frame rate assumed for the smoothing when a capture does not say its own.
 DEFAULT_FPS = 30.0
@@ -166,6 +168,7 @@ def track(
     relabelled = _relabel(points, conf, grid, params)
     fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
     if medial is not None or hulls is not None:
+        points, conf = _bridged(fit, points, conf, params.fitted_confidence)
         points, conf = _with_hull_evidence(fit, points, conf, _placed(medial, at, grid.length), _placed(hulls, at, grid.length))
         fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
     return fit.tracked(frames, at, grid, relabelled)
@@ -180,6 +183,13 @@ def _on_timeline(kp: np.ndarray, at: np.ndarray, length: int) -> tuple[np.ndarra
     points[at] = np.where(found[..., None], kp[..., :3], np.nan)
     conf[at] = np.where(found, kp[..., 3], 0.0)
     return points, conf
+
+
+def _bridged(fit: "_Fit", points: np.ndarray, conf: np.ndarray, confidence: float) -> tuple[np.ndarray, np.ndarray]:
+    """The evidence with a pass's borrowed keypoints (:mod:`.borrowed`) replaced by its track, at
+    ``confidence``: the hull's search and fit then start from where the keypoint is, not from the other
+    side's place."""
+    return np.where(fit.borrowed[..., None], fit.keypoints[..., :3], points), np.where(fit.borrowed, confidence, conf)
 
 
 def _placed(per_frame: Sequence | None, at: np.ndarray, length: int) -> list:
@@ -242,6 +252,7 @@ class _Fit:
     root: np.ndarray
     rotations: np.ndarray
     trusted: np.ndarray  # (T, K) whether the track kept a keypoint's evidence (at least half its weight)
+    borrowed: np.ndarray  # (T, K) evidence taken for the other side's (:mod:`.borrowed`), left out
 
     def tracked(self, frames: list[int], at: np.ndarray, grid: "_Timeline", relabelled: dict[int, str]) -> Tracked:
         """The pass as the :class:`Tracked` of the frames asked for."""
@@ -272,19 +283,31 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
     lam = penalty_for_cutoff(params.cutoff_hz, fps / grid.step)
     evidence = conf * np.where(length_outliers(points, lengths, params.length_tolerance * stature), WEAK_EVIDENCE, 1.0)
     scale = stature * params.outlier_scale
-    first = smooth_keypoints(points, evidence, lam, scale)  # the whole timeline in one stretch
+    first = smooth_keypoints(points, evidence, lam, scale, FEET_ON_ANKLES)  # the whole timeline in one stretch
+    borrowed = borrowed_evidence(points, evidence, *first, scale)
+    if borrowed.any():  # left out, and the trajectories smoothed again without it
+        evidence = np.where(borrowed, 0.0, evidence)
+        first = smooth_keypoints(points, evidence, lam, scale, FEET_ON_ANKLES)
     segments, trust = _segments(evidence, first[1], fps / grid.step, params)
     with contextlib.suppress(ValueError):  # measured again on the evidence the first pass trusted, if it saw every bone
         lengths = sequence_lengths(points, trust)
     smoothed, weights, states = _fit_segments(points, evidence, segments, lam, scale, first)
     posed = np.isfinite(smoothed).all(axis=(1, 2))
-    root, rot = inverse_kinematics(held_pose(smoothed[posed], np.maximum(weights[posed], 0.05), lengths, params.limits))
+    root, rot = inverse_kinematics(held_pose(smoothed[posed], hold_weights(weights, borrowed)[posed], lengths, params.limits))
     out = np.full((grid.length, 18, 4), np.nan)
     out[..., 3] = 0.0
     out[posed, :, :3] = joint_keypoints(forward_kinematics(Skeleton(lengths), root, rot)[0])
-    trusted = kept_half(weights, conf)
+    trusted = kept_half(weights, conf) & ~borrowed
     out[posed, :, 3] = np.where(trusted, conf, params.fitted_confidence)[posed]
-    return _Fit(lengths, out, posed, states, root, rot, trusted)
+    return _Fit(lengths, out, posed, states, root, rot, trusted, borrowed)
+
+
+def hold_weights(weights: np.ndarray, borrowed: np.ndarray) -> np.ndarray:
+    """(F, K) how firmly the bones hold each keypoint of a smoothed pose: its final ``weights`` (floored, so
+    every keypoint can give way), and fully where its evidence was the other side's (``borrowed``): there
+    its track bridges the frames from its neighbours, and what went wrong is the limb's other evidence
+    (the elbow the per-frame method placed when it lost the arm), which gives way instead."""
+    return np.where(borrowed, 1.0, np.maximum(weights, 0.05))
 
 
 def held_pose(points: np.ndarray, weights: np.ndarray, lengths: np.ndarray, limits: JointLimits | None) -> np.ndarray:
@@ -355,7 +378,7 @@ def _fit_segments(points, evidence, segments, lam, scale, whole) -> tuple[np.nda
         if len(has) < 2:
             continue
         lo, hi = has[0], has[-1] + 1  # no extrapolation past the last evidence
-        s, ww = whole if (lo, hi) == (0, len(points)) else smooth_keypoints(points[lo:hi], evidence[lo:hi], lam, scale)
+        s, ww = whole if (lo, hi) == (0, len(points)) else smooth_keypoints(points[lo:hi], evidence[lo:hi], lam, scale, FEET_ON_ANKLES)
         sm[lo:hi], w[lo:hi] = s, ww
         for i in range(lo, hi):
             states[i] = "tracked" if evidence[i].sum() > 0 else "filled"
