@@ -129,6 +129,16 @@ def _online_row(name: str, offline: Evaluation, frames, kp, fps, params, evidenc
     return f"| {name} | " + " | ".join(cells) + " |"
 
 
+def _warm_up(frames, kp, fps, params: TrackingParams, evidence: dict, online: bool) -> None:
+    """Track a capture's first frames once, untimed, so that the first capture's time does not include
+    compiling (or loading) the numba kernels, which an edited module recompiles."""
+    n = min(len(frames), 12)
+    head = {k: v[:n] for k, v in evidence.items()}
+    track(frames[:n], kp[:n], fps, params, **head)
+    if online:
+        track_online(frames[:n], kp[:n], fps, params, **head)
+
+
 def _report(
     captures: dict[str, Path], params: TrackingParams, per_keypoint: bool = False, online: bool = False, options: PipelineOptions = PipelineOptions()
 ) -> int:
@@ -136,6 +146,8 @@ def _report(
     rows, speed, per_kp, online_rows = [], [], {}, []
     for name, root in captures.items():
         frames, kp, evidence, pipeline_ms, fps, cameras, _ = per_frame(root, options)
+        if not rows:
+            _warm_up(frames, kp, fps, params, evidence, online)
         gt = ground_truth(root, frames)
         t0 = time.perf_counter()
         tracked = track(frames, kp, fps, params, **evidence)
