@@ -30,11 +30,24 @@ def borrowed_evidence(points: np.ndarray, evidence: np.ndarray, smoothed: np.nda
     track (its final ``weights``, F, K) kept less than half of its prior weight ``evidence`` (F, K).
 
     The tracker's ``radius`` is its outlier scale (the residual at which evidence counts half): evidence
-    that near a track explains it as well as that keypoint's own evidence would have to."""
+    that near a track explains it as well as that keypoint's own evidence would have to. Only frames
+    between two of the keypoint's own are marked (:func:`_between_own_evidence`)."""
     out = np.zeros(evidence.shape, bool)
     k = _LIMB_KEYPOINTS
     other = np.asarray(MIRROR)[k]
     rejected = (evidence[:, other] > 0) & (weights[:, other] < 0.5 * evidence[:, other])
     near = np.linalg.norm(points[:, k] - smoothed[:, other], axis=-1) < radius
     out[:, k] = (evidence[:, k] > 0) & rejected & near
-    return out
+    return out & _between_own_evidence(evidence > 0, out)
+
+
+def _between_own_evidence(has: np.ndarray, candidate: np.ndarray) -> np.ndarray:
+    """(F, K) where a keypoint has evidence of its own (``has`` and not ``candidate``) both in an earlier
+    and in a later frame: there its track bridges the frames; at either end of a sequence (or of an
+    online window) it would only extrapolate, which the bones must not hold to."""
+    own = has & ~candidate
+    before = np.zeros_like(own)
+    before[1:] = np.logical_or.accumulate(own, axis=0)[:-1]
+    after = np.zeros_like(own)
+    after[:-1] = np.logical_or.accumulate(own[::-1], axis=0)[::-1][1:]
+    return before & after
