@@ -274,7 +274,7 @@ class _Fit:
 
 
 def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, params: TrackingParams) -> _Fit:
-    """Bones, weak evidence, segments, smoothing, the poses held to the bones and their rotations."""
+    """Bones, weak and borrowed evidence, segments, smoothing, the poses held to the bones and their rotations."""
     try:
         lengths = sequence_lengths(points)
     except ValueError as exc:
