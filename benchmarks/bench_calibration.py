@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from hullpose.cli import known_fps
-from hullpose.evaluation import evaluate_arrays
+from hullpose.evaluation import evaluate_arrays, ground_truth_of
 from hullpose.io.cameras import CameraGroup
 from hullpose.io.capture import open_capture
-from hullpose.io.keypoints import KEYPOINT_NAMES, read_keypoints
+from hullpose.io.keypoints import KEYPOINT_NAMES
 from hullpose.pipeline import PipelineOptions, Reconstructor, run_capture
 from hullpose.synthetic import perturb_cameras, reprojection_rms
 
@@ -72,10 +72,8 @@ def main(argv: list[str] | None = None) -> int:
         cap = open_capture(SHARED / name)
         cap.fps = known_fps(cap)[0]  # tracking smooths in seconds
         frames = cap.frames[:: args.step]
-        gf, gk, _ = read_keypoints(SHARED / name / "gt" / "keypoints3d.json")
-        gi = {f: i for i, f in enumerate(gf)}
-        gt = gk[[gi[f] for f in frames]]
-        pts = gk.reshape(-1, 3)
+        gt = ground_truth_of(SHARED / name, frames)
+        pts = gt.reshape(-1, 3)  # the body's keypoints: what the 2 px reprojection error is measured on
         n = len(cap.cameras)
         exact = list(cap.cameras)
         base = PipelineOptions(silhouettes=source)

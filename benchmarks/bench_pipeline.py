@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from hullpose.io.capture import open_capture
-from hullpose.evaluation import evaluate_arrays, per_keypoint_table
-from hullpose.io.keypoints import KEYPOINT_NAMES, read_keypoints
+from hullpose.evaluation import GROUND_TRUTH, evaluate_arrays, ground_truth_of, per_keypoint_table
+from hullpose.io.keypoints import KEYPOINT_NAMES
 from hullpose.pipeline import PipelineOptions, Reconstructor
 from hullpose.hull.silhouettes import RaggedParams
 
@@ -49,12 +49,9 @@ def main(argv: list[str] | None = None) -> int:
         t = {s: np.median([r.timings.get(s, np.nan) for r in results]) * 1000 for s in STAGES}
         failed = sum(r.keypoints is None for r in results)
         speed_rows.append((name, len(cap.cameras), len(frames), failed, t))
-        gt_path = SHARED / name / "gt" / "keypoints3d.json"
-        if gt_path.exists():
-            gf, gk, _ = read_keypoints(gt_path)
-            gi = {f: i for i, f in enumerate(gf)}
+        if (SHARED / name / GROUND_TRUTH).exists():
             pred = np.stack([r.keypoints if r.keypoints is not None else _missing() for r in results])
-            ev = evaluate_arrays(pred, gk[[gi[f] for f in frames]])
+            ev = evaluate_arrays(pred, ground_truth_of(SHARED / name, frames))
             acc_rows.append((name, len(frames), ev))
             per_kp[name] = ev.per_keypoint_mm
         print(f"  {name}: done", file=sys.stderr, flush=True)

@@ -32,11 +32,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from hullpose.evaluation import evaluate_arrays
+from hullpose.evaluation import evaluate_arrays, ground_truth_of
 from hullpose.hull.silhouettes import SubtractionParams, iou
 from hullpose.hull.volume import Volume
 from hullpose.io.capture import open_capture
-from hullpose.io.keypoints import KEYPOINT_NAMES, read_keypoints
+from hullpose.io.keypoints import KEYPOINT_NAMES
 from hullpose.pipeline import PipelineOptions, Reconstructor
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -103,9 +103,7 @@ def measure(root: Path, source: str, frames: list[int], ref_hulls: dict, grid: i
         except Exception:  # an empty hull: nothing agrees
             agree.append((0.0, 1.0, 0.0))
         del t
-    gf, gk, _ = read_keypoints(root / "gt" / "keypoints3d.json")
-    gi = {f: i for i, f in enumerate(gf)}
-    ev = evaluate_arrays(np.stack(preds), gk[[gi[f] for f in frames]])
+    ev = evaluate_arrays(np.stack(preds), ground_truth_of(root, frames))
     a = np.array(agree)
     cap.close()
     return {
@@ -127,9 +125,7 @@ def reference(root: Path, frames: list[int], grid: int) -> tuple[dict, dict]:
         sil_ms.append(res.timings["silhouettes"] * 1e3 / len(cap.cameras))
         hull_ms.append(res.timings["hull"] * 1e3)
         hulls[f] = rec.frame_hull(f)
-    gf, gk, _ = read_keypoints(root / "gt" / "keypoints3d.json")
-    gi = {f: i for i, f in enumerate(gf)}
-    ev = evaluate_arrays(np.stack(preds), gk[[gi[f] for f in frames]])
+    ev = evaluate_arrays(np.stack(preds), ground_truth_of(root, frames))
     row = {"iou": 1.0, "hull_iou": 1.0, "missed": 0.0, "extra": 0.0, "mpjpe": ev.mpjpe_mm, "presence": ev.presence,
            "head": ev.per_keypoint_mm["head"], "sil_ms": np.median(sil_ms), "hull_ms": np.median(hull_ms)}  # fmt: skip
     return hulls, row

@@ -18,8 +18,7 @@ import numpy as np
 
 from hullpose import synthetic
 from hullpose.io.capture import open_capture
-from hullpose.evaluation import evaluate_arrays
-from hullpose.io.keypoints import read_keypoints
+from hullpose.evaluation import evaluate_arrays, ground_truth_of
 from hullpose.pipeline import PipelineOptions, Reconstructor
 
 #: (cameras, image size, grid height): small images keep the rendering quick; the grid suits them.
@@ -42,9 +41,7 @@ def main(argv: list[str] | None = None) -> int:
                 rec = Reconstructor(cap, PipelineOptions(grid_height=grid))
                 frames = cap.frames[:: args.step]
                 pred = np.stack([rec.keypoints(f).keypoints for f in frames])
-                gt_frames, gt, _ = read_keypoints(path / "gt" / "keypoints3d.json")
-                gt = gt[[list(gt_frames).index(f) for f in frames]]
-                ev = evaluate_arrays(pred, gt)
+                ev = evaluate_arrays(pred, ground_truth_of(path, frames))
                 print(
                     f"| {motion} | {cams} | {size[0]}x{size[1]} | {grid} | {len(frames)} | {ev.mpjpe_mm:.1f} "
                     f"| {100 * ev.presence:.1f} | {100 * ev.swapped:.1f} |",

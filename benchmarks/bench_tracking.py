@@ -31,9 +31,8 @@ import numpy as np
 from hullpose import synthetic
 from hullpose.cli import known_fps
 from hullpose.hull.silhouettes import RaggedParams
-from hullpose.evaluation import Evaluation, evaluate_arrays, per_keypoint_table
+from hullpose.evaluation import GROUND_TRUTH, Evaluation, evaluate_arrays, ground_truth_of, per_keypoint_table
 from hullpose.io.capture import open_capture
-from hullpose.io.keypoints import read_keypoints
 from hullpose.pipeline import PipelineOptions, Reconstructor
 from hullpose.tracking import TrackingParams, track
 from hullpose.tracking.online import OnlineParams, track_online
@@ -72,9 +71,7 @@ def per_frame(root: Path, options: PipelineOptions = PipelineOptions()) -> PerFr
 
 def ground_truth(root: Path, frames: list[int]) -> np.ndarray:
     """The capture's ground-truth keypoints of ``frames`` (F, 18, 3)."""
-    gf, gk, _ = read_keypoints(root / "gt" / "keypoints3d.json")
-    gi = {f: i for i, f in enumerate(gf)}
-    return gk[[gi[f] for f in frames]]
+    return ground_truth_of(root, frames)
 
 
 def _row(name: str, how: str, ev: Evaluation) -> str:
@@ -108,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
                     synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=cameras, size=(480, 360), rgb=False)
                     captures[f"{motion}, {cameras}"] = root
             return _report(captures, params, args.per_keypoint, args.online, options)
-    names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / "gt" / "keypoints3d.json").is_file())
+    names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / GROUND_TRUTH).is_file())
     return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options)
 
 

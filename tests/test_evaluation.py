@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hullpose.evaluation import evaluate_arrays, evaluate_files
+from hullpose.errors import HullposeError
+from hullpose.evaluation import GROUND_TRUTH, evaluate_arrays, evaluate_files, ground_truth_of
 from hullpose.io.keypoints import INDEX, KEYPOINT_NAMES, MIRROR, read_keypoints, write_keypoints
 
 
@@ -64,6 +65,19 @@ def test_files_round_trip_and_evaluate(tmp_path):
     ev = evaluate_files(tmp_path / "r.json", tmp_path / "g.json")
     assert ev.frames == 2
     assert ev.mpjpe_mm == pytest.approx(10 * np.sqrt(3), rel=1e-3)
+
+
+def test_a_captures_ground_truth_is_read_for_the_frames_asked(tmp_path):
+    gt = _gt(3)
+    (tmp_path / GROUND_TRUTH).parent.mkdir()
+    write_keypoints(tmp_path / GROUND_TRUTH, [7, 3, 5], np.concatenate([gt, np.ones((3, 18, 1))], axis=-1))
+    got = ground_truth_of(tmp_path, [5, 7])
+    assert got.shape == (2, 18, 3)
+    np.testing.assert_allclose(got, gt[[2, 0]], atol=1e-6)
+    with pytest.raises(HullposeError, match="no frame 4"):
+        ground_truth_of(tmp_path, [3, 4])
+    with pytest.raises(HullposeError, match="no ground truth"):
+        ground_truth_of(tmp_path / "elsewhere", [3])
 
 
 def test_offsets_are_given_in_the_persons_own_axes():

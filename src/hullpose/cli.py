@@ -38,7 +38,7 @@ import hullpose
 from hullpose.cluster import DEFAULT_BATCH_FRAMES
 from hullpose.io.capture import EXCLUDED, Capture, open_capture
 from hullpose.errors import HullposeError, MissingFrameError, ReconstructionError
-from hullpose.evaluation import evaluate_files, keypoint_errors
+from hullpose.evaluation import GROUND_TRUTH, evaluate_files, keypoint_errors
 from hullpose.pipeline import (
     FRAME_STAGES,
     MIN_PARALLEL_FRAMES,
@@ -604,7 +604,7 @@ def cmd_demo(args, console: Console, err: Console) -> int:
     console.print()
     summarize(results, console)
     summarize_tracking(run, console)
-    gt = cap_dir / "gt" / "keypoints3d.json"
+    gt = cap_dir / GROUND_TRUTH
     if not gt.is_file():
         console.print("MPJPE: no ground truth")
     elif not any(r.keypoints is not None for r in results):
@@ -711,7 +711,7 @@ def cmd_info(args, console: Console) -> int:
     cap = _open(args, count_frames=True)  # a video's container may claim frames that do not decode
     frames = cap.frames
     fps, fps_src = known_fps(cap)
-    gt = Path(cap.root) / "gt" / "keypoints3d.json"
+    gt = Path(cap.root) / GROUND_TRUTH
     console.print(f"capture      {cap.root}", highlight=False)
     console.print(f"calibration  {cap.calibration_format}, {len(cap.cameras)} cameras, units {cap.cameras.units}, up {cap.cameras.up}", highlight=False)
     for name, why in cap.left_out.items():
@@ -863,7 +863,7 @@ def cmd_eval(args, console: Console) -> int:
     result = args.result / "keypoints3d.json" if args.result.is_dir() else args.result
     gt = args.ground_truth
     if gt.is_dir():
-        gt = gt / "gt" / "keypoints3d.json" if (gt / "gt" / "keypoints3d.json").exists() else gt / "keypoints3d.json"
+        gt = gt / GROUND_TRUTH if (gt / GROUND_TRUTH).exists() else gt / "keypoints3d.json"
     console.print(evaluate_files(result, gt).table(), highlight=False)
     if args.plot is not None:
         from hullpose.plots import plot_keypoint_errors

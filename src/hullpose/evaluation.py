@@ -20,6 +20,8 @@ from hullpose.io.cameras import up_vector
 from hullpose.io.keypoints import BONES, INDEX, KEYPOINT_NAMES, MIRROR, read_keypoints
 
 _TO_MM = {"m": 1000.0, "cm": 10.0, "mm": 1.0}
+#: Where a capture folder keeps its ground truth, if it has one.
+GROUND_TRUTH = Path("gt") / "keypoints3d.json"
 
 
 @dataclass
@@ -166,6 +168,20 @@ def _bone_spread(points: np.ndarray) -> float:
             if d.size > 1:
                 spreads.append(d.std())
     return float(max(spreads)) if spreads else float("nan")
+
+
+def ground_truth_of(capture: Path, frames: list[int]) -> np.ndarray:
+    """(F, 18, 3) the ground-truth keypoints of capture folder ``capture`` (its :data:`GROUND_TRUTH`) in
+    ``frames``, in the file's units. Raises :class:`HullposeError` when it has none, or lacks a frame."""
+    path = Path(capture) / GROUND_TRUTH
+    if not path.is_file():
+        raise HullposeError(f"{capture} has no ground truth ({GROUND_TRUTH})")
+    gf, gk, _ = read_keypoints(path)
+    at = {f: i for i, f in enumerate(gf)}
+    missing = [f for f in frames if f not in at]
+    if missing:
+        raise HullposeError(f"{path} has no frame {missing[0]}" + (f" (nor {len(missing) - 1} more)" if len(missing) > 1 else ""))
+    return gk[[at[f] for f in frames]][..., :3]
 
 
 def evaluate_files(result: Path, ground_truth: Path) -> Evaluation:
