@@ -161,7 +161,7 @@ def test_a_hand_taken_for_the_other_is_not_followed(tracker, worst):
     the left hand's evidence sits on its forearm and the right hand's where the left hand is, with a
     right elbow that makes its bones the right length. The right hand's evidence lies on the left
     hand's track where the left hand's own was rejected, so it is the left hand's, and the right hand
-    is bridged from its neighbours (it had followed to 11.5 cm off, 10.6 online)."""
+    is bridged from its neighbours (it had followed to 11.5 cm off, offline and online)."""
     truth = guard(30)
     kp = observed(truth, 0.01, seed=5)
     right_hand, right_elbow, right_shoulder = INDEX["right_hand"], INDEX["right_elbow"], INDEX["right_shoulder"]
