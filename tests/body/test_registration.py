@@ -102,6 +102,27 @@ def test_hips_midpoint_is_centred_front_to_back_in_the_hull():
     np.testing.assert_array_equal(centre_front_to_back(sub + 500.0, mid, up, lateral, H), mid)
 
 
+def test_hips_midpoint_is_not_pulled_forward_by_a_raised_thigh():
+    """A thigh raised forward from the right hip (a kick, a squat) lies in the pelvis's section in front
+    of the joint: with the thigh's hip and knee given, its outer part is left out and the midpoint stays
+    centred on the pelvis; a hanging thigh, below the section, changes nothing."""
+    from hullpose.body.trunk import centre_front_to_back
+
+    H = 100.0
+    g = np.stack(np.meshgrid(np.arange(-10, 11), np.arange(-6, 7), np.arange(-20, 21), indexing="ij"), -1).reshape(-1, 3)
+    pelvis = g.astype(float)
+    hip, knee = np.array([-5.0, 0.0, 0.0]), np.array([-5.0, 24.0, 0.0])  # the thigh straight forward
+    thigh = _cylinder(hip, knee, 5.0)
+    sub = np.unique(np.concatenate([pelvis, thigh]), axis=0)
+    up, lateral, mid = np.array([0.0, 0, 1]), np.array([5.0, 0, 0]), np.array([0.0, 3.0, 0.0])
+    pulled = centre_front_to_back(sub, mid, up, lateral, H)
+    kept = centre_front_to_back(sub, mid, up, lateral, H, [(hip, knee)])
+    assert pulled[1] > 0.02 * H  # the thigh's points pull the midpoint forward (2.4)...
+    assert abs(kept[1]) < 0.01 * H  # ...unless its outer part is left out (0.8 behind)
+    hanging = (np.array([5.0, 0.0, 0.0]), np.array([5.0, 0.0, -40.0]))
+    np.testing.assert_allclose(centre_front_to_back(sub, mid, up, lateral, H, [(hip, knee), hanging]), kept)
+
+
 def test_hips_turn_with_the_pelvis_section_not_with_the_legs():
     from hullpose.body.trunk import pelvis_lateral
 

@@ -42,6 +42,11 @@ UPPER_ARM_RADIUS = 0.05
 #: behind the midpoint (the hip's depth is about 0.2 H: the hull there, not a hand held before it).
 PELVIS_SLAB = 0.015
 PELVIS_HALF_DEPTH = 0.12
+#: A flexed thigh lies in that section in front of its hip joint (a kick's raised leg, a squat, a run's
+#: swing leg): the thigh beyond this share of the way from the hip to the knee, within this radius of
+#: its axis (fractions of stature: the thigh's girth at its top, ~0.35 H, over 2 pi), is left out of it.
+THIGH_FROM = 1.0 / 3.0
+THIGH_RADIUS = 0.06
 #: The pelvis's cross-section for :func:`pelvis_lateral`: half-thickness and radius (fractions of stature).
 PELVIS_SECTION = 0.03
 PELVIS_SECTION_RADIUS = 0.12
@@ -194,13 +199,19 @@ def _without_upper_arm(points: np.ndarray, shoulder: np.ndarray, elbow: np.ndarr
     ``elbow`` on. An arm held forward or raised crosses the shoulder's section: its points, in front of
     the joint, pulled the joint's depth forward (40-45 mm on a wave, arms raised before the body). The
     part next to the joint stays: that is the shoulder itself."""
-    bone = elbow - shoulder
+    return away_from_bone(points, shoulder, elbow, UPPER_ARM_FROM, UPPER_ARM_RADIUS * H)
+
+
+def away_from_bone(points: np.ndarray, root: np.ndarray, joint: np.ndarray, start: float, radius: float) -> np.ndarray:
+    """(N,) True for the ``points`` farther than ``radius`` from the bone ``root`` -> ``joint`` beyond
+    ``start`` (a share of the way from the root); all True for a bone of no length."""
+    bone = joint - root
     length2 = float(bone @ bone)
     if length2 < 1e-12:
         return np.ones(len(points), bool)
-    rel = points - shoulder
-    u = np.clip((rel @ bone) / length2, UPPER_ARM_FROM, 1.0)
-    return np.linalg.norm(rel - u[:, None] * bone, axis=1) > UPPER_ARM_RADIUS * H
+    rel = points - root
+    u = np.clip((rel @ bone) / length2, start, 1.0)
+    return np.linalg.norm(rel - u[:, None] * bone, axis=1) > radius
 
 
 def _shoulder(centre, x, y, side, sign: float, edge: float, torso_depth: float, H: float, rp, fp) -> np.ndarray:
@@ -216,12 +227,16 @@ def _shoulder(centre, x, y, side, sign: float, edge: float, torso_depth: float, 
     return centre + sign * lateral * rp + depth * fp
 
 
-def centre_front_to_back(sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray, lateral: np.ndarray, H: float) -> np.ndarray:
+def centre_front_to_back(
+    sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray, lateral: np.ndarray, H: float, thighs: list[tuple[np.ndarray, np.ndarray]] = ()
+) -> np.ndarray:
     """The hips' midpoint moved, front to back, to the centre of the hull's cross-section there.
 
     The thigh branches it comes from lean into the thighs (a walker's swing leg, a kicker's raised one):
     on the clean shared captures the midpoint lay 40-55 mm in front of the true one, while the hull's
-    own cross-section centre at that height lies 5-30 mm in front of it. Left-right and up-down stay.
+    own cross-section centre at that height lies 5-30 mm in front of it. ``thighs``: (hip, knee) of each
+    thigh found, whose outer part (:data:`THIGH_FROM`, :data:`THIGH_RADIUS`) is left out of the section,
+    as a flexed thigh lies in it in front of the joint. Left-right and up-down stay.
     """
     half_width = float(np.linalg.norm(lateral))
     forward = np.cross(trunk_dir, lateral)
@@ -230,6 +245,8 @@ def centre_front_to_back(sub: np.ndarray, mid: np.ndarray, trunk_dir: np.ndarray
     forward /= np.linalg.norm(forward)
     if abs(trunk_dir @ lateral) < 1e-6 * half_width and abs(trunk_dir @ trunk_dir - 1) < 1e-6:  # an orthonormal frame: the slab below lies in its box
         sub = points_in_box(sub, *box_around(mid, [trunk_dir, lateral / half_width, forward], [PELVIS_SLAB * H, half_width, PELVIS_HALF_DEPTH * H]))
+    for hip, knee in thighs:
+        sub = sub[away_from_bone(sub, hip, knee, THIGH_FROM, THIGH_RADIUS * H)]
     rel = sub - mid
     depth = rel @ forward
     near = (np.abs(rel @ trunk_dir) < PELVIS_SLAB * H) & (np.abs(rel @ lateral) < half_width**2) & (np.abs(depth) < PELVIS_HALF_DEPTH * H)
@@ -318,6 +335,7 @@ def rigid_pelvis(est: Estimate, sub: np.ndarray, right: np.ndarray, H: float) ->
     if not est.found("left_hip", "right_hip", "left_shoulder", "right_shoulder"):
         return
     lh, rh = est["left_hip"], est["right_hip"]
+    thighs = [(est[f"{side}_hip"], est[f"{side}_knee"]) for side in ("left", "right") if est.found(f"{side}_knee")]
     hips_mid, shoulders_mid = (lh + rh) / 2, (est["left_shoulder"] + est["right_shoulder"]) / 2
     axis = shoulders_mid - hips_mid
     if np.linalg.norm(axis) <= 1e-9:
@@ -328,7 +346,7 @@ def rigid_pelvis(est: Estimate, sub: np.ndarray, right: np.ndarray, H: float) ->
     lateral = -pelvis_lateral(sub, mid, trunk_dir, right, H)
     if np.linalg.norm(lateral) > 1e-9:
         lateral *= HIP_HALF_SEPARATION * H / np.linalg.norm(lateral)
-        mid = centre_front_to_back(sub, mid, trunk_dir, lateral, H)
+        mid = centre_front_to_back(sub, mid, trunk_dir, lateral, H, thighs)
         est.pos[INDEX["left_hip"]], est.pos[INDEX["right_hip"]] = mid + lateral, mid - lateral
     else:
         est.pos[INDEX["left_hip"]] += shift
