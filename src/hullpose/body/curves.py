@@ -9,6 +9,17 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 
+# np.cross spends most of its time moving axes about: on the one-frame poses the online tracker turns
+# into joint rotations, every frame, inverse kinematics took 4.6 ms with it and takes 2.0 without (online
+# tracking of walk 12.0 -> 11.1 ms a frame, medians of 5 interleaved runs), and the medial-axis search
+# builds its middle joints' circles with it. The components below are the same products and
+# differences, so the results are the same to the bit.
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The cross product of 3-vectors along the last axis, broadcast like ``np.cross``."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2], a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
 def arc_lengths(points: np.ndarray) -> np.ndarray:
     """Cumulative arc length (M,) along a polyline (M, 3), starting at 0."""
     return np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from hullpose.body.curves import cross
 from hullpose.io.keypoints import INDEX, KEYPOINT_NAMES
 
 #: Joints in hierarchy order (every parent before its children).
@@ -147,22 +148,13 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(n > 0, n, 1.0)
 
 
-# np.cross spends most of its time moving axes about: on the one-frame poses the online tracker turns
-# into joint rotations, every frame, inverse kinematics took 4.6 ms with it and takes 2.0 without (online
-# tracking of walk 12.0 -> 11.1 ms a frame, medians of 5 interleaved runs). The components below are the
-# same products and differences, so the rotations are the same to the bit.
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The cross product of 3-vectors along the last axis, broadcast like ``np.cross``."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2], a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
 
 def _frame(x_hint: np.ndarray, z_hint: np.ndarray) -> np.ndarray:
     """(F, 3, 3) right-handed frames (columns x, y, z) with x along ``x_hint`` and z the part of ``z_hint``
     orthogonal to it."""
     x = _unit(x_hint)
     z = _unit(z_hint - np.einsum("fk,fk->f", z_hint, x)[:, None] * x)
-    y = _cross(z, x)
+    y = cross(z, x)
     return np.stack([x, y, z], axis=-1)
 
 
@@ -172,11 +164,11 @@ def swing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     Opposite directions turn by 180 degrees about an axis perpendicular to ``a``; a zero ``b`` gives the identity.
     """
     b = _unit(np.asarray(b, float))
-    axis = _cross(a, b)
+    axis = cross(a, b)
     s = np.linalg.norm(axis, axis=-1)
     c = b @ a
     angle = np.arctan2(s, c)
-    perpendicular = _cross(a, _X if abs(a[0]) < 0.9 else _Y)
+    perpendicular = cross(a, _X if abs(a[0]) < 0.9 else _Y)
     axis = np.where((s > 1e-12)[:, None], axis / np.maximum(s, 1e-300)[:, None], _unit(perpendicular)[None])
     angle = np.where(np.linalg.norm(b, axis=-1) > 0, angle, 0.0)
     return Rotation.from_rotvec(axis * angle[:, None]).as_matrix().reshape(-1, 3, 3)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from hullpose.body.curves import cross
 from hullpose.io.keypoints import INDEX
 
 _SIDES = ("left", "right")
@@ -82,7 +83,7 @@ def _cone(x: np.ndarray, base: int, joint: int, below: list[int], max_deg: float
     ref, nr = _unit(x[:, joint] - x[:, base])
     bone, nb = _unit(x[:, below[0]] - x[:, joint])
     angle = np.arccos(np.clip((ref * bone).sum(axis=1), -1.0, 1.0))
-    axis, na = _unit(np.cross(ref, bone))
+    axis, na = _unit(cross(ref, bone))
     turn = (nr > 0) & (nb > 0) & (na > 0) & (angle > np.radians(max_deg))
     if turn.any():
         rotation = Rotation.from_rotvec(axis[turn] * (np.radians(max_deg) - angle[turn])[:, None])

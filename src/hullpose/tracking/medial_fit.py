@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from hullpose.body.curves import cross
 from hullpose.body.kinematics import JOINT_INDEX
 from hullpose.io.keypoints import INDEX, KEYPOINT_NAMES
 
@@ -62,9 +63,9 @@ def middle_joint_circles(root: np.ndarray, ends: np.ndarray, upper: float, lower
     centre = (upper**2 - lower**2 + dist[ok] ** 2) / (2 * dist[ok])  # the circle's centre, from the root along the axis
     radius = np.sqrt(np.maximum(upper**2 - centre**2, 0.0))
     helper = np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    p = np.cross(axis, helper)
+    p = cross(axis, helper)
     p /= np.linalg.norm(p, axis=1, keepdims=True)
-    q = np.cross(axis, p)
+    q = cross(axis, p)
     angle = np.linspace(0.0, 2 * np.pi, n, endpoint=False)[None, :, None]
     circles = (root + centre[:, None] * axis)[:, None] + radius[:, None, None] * (np.cos(angle) * p[:, None] + np.sin(angle) * q[:, None])
     return circles, ok
