@@ -1,4 +1,5 @@
-"""Polylines and point sets: resampling, points at an arc length, the sharpest bend, axes, sphere fits.
+"""Polylines and point sets: resampling, points at an arc length, the sharpest bend, axes, sphere fits;
+and the cross product the body model and the tracking use.
 
 Coordinates are voxel indices (floats); arc lengths are in voxels along the polyline.
 """
