@@ -148,7 +148,6 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(n > 0, n, 1.0)
 
 
-
 def _frame(x_hint: np.ndarray, z_hint: np.ndarray) -> np.ndarray:
     """(F, 3, 3) right-handed frames (columns x, y, z) with x along ``x_hint`` and z the part of ``z_hint``
     orthogonal to it."""

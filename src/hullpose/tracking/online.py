@@ -35,11 +35,10 @@ import numpy as np
 from hullpose.body.kinematics import Skeleton, forward_kinematics, inverse_kinematics, joint_keypoints
 from hullpose.hull.sketch import HullSketch
 from hullpose.io.skeleton_file import Motion
-from hullpose.tracking.borrowed import borrowed_evidence
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, LABELLINGS, forward_step, step_costs, swap_prior
-from hullpose.tracking.smoothing import FEET_ON_ANKLES, kept_half, penalty_for_cutoff, smooth_keypoints
-from hullpose.tracking.track import DEFAULT_FPS, WEAK_EVIDENCE, Tracked, TrackingParams, held_pose, hold_weights, hull_evidence, rejected_frames, rough_size
+from hullpose.tracking.smoothing import kept_half, penalty_for_cutoff
+from hullpose.tracking.track import DEFAULT_FPS, WEAK_EVIDENCE, Tracked, TrackingParams, held_pose, hold_weights, hull_evidence, rejected_frames, rough_size, smooth_without_borrowed
 
 
 @dataclass(frozen=True)
@@ -259,13 +258,7 @@ class OnlineTracker:
         conf = np.stack([r.conf for r in self._rows])
         stature = stature_of(self._lengths)
         evidence = conf * np.where(length_outliers(pts, self._lengths, self.params.length_tolerance * stature), WEAK_EVIDENCE, 1.0)
-        scale = stature * self.params.outlier_scale
-        sm, w = smooth_keypoints(pts, evidence, self._lam, scale, FEET_ON_ANKLES)
-        borrowed = borrowed_evidence(pts, evidence, sm, w, scale)
-        if borrowed.any():  # left out, as offline
-            evidence = np.where(borrowed, 0.0, evidence)
-            sm, w = smooth_keypoints(pts, evidence, self._lam, scale, FEET_ON_ANKLES)
-        return sm, w, evidence, borrowed
+        return smooth_without_borrowed(pts, evidence, self._lam, stature * self.params.outlier_scale)
 
     def _track_newest(self, hull: HullSketch | None, pooled: bool) -> None:
         """Smooth the window, restart it if the track is lost, refine the newest frame's evidence on the

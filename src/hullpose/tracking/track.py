@@ -283,11 +283,7 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
     lam = penalty_for_cutoff(params.cutoff_hz, fps / grid.step)
     evidence = conf * np.where(length_outliers(points, lengths, params.length_tolerance * stature), WEAK_EVIDENCE, 1.0)
     scale = stature * params.outlier_scale
-    first = smooth_keypoints(points, evidence, lam, scale, FEET_ON_ANKLES)  # the whole timeline in one stretch
-    borrowed = borrowed_evidence(points, evidence, *first, scale)
-    if borrowed.any():  # left out, and the trajectories smoothed again without it
-        evidence = np.where(borrowed, 0.0, evidence)
-        first = smooth_keypoints(points, evidence, lam, scale, FEET_ON_ANKLES)
+    *first, evidence, borrowed = smooth_without_borrowed(points, evidence, lam, scale)  # the whole timeline in one stretch
     segments, trust = _segments(evidence, first[1], fps / grid.step, params)
     with contextlib.suppress(ValueError):  # measured again on the evidence the first pass trusted, if it saw every bone
         lengths = sequence_lengths(points, trust)
@@ -300,6 +296,19 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
     trusted = kept_half(weights, conf) & ~borrowed
     out[posed, :, 3] = np.where(trusted, conf, params.fitted_confidence)[posed]
     return _Fit(lengths, out, posed, states, root, rot, trusted, borrowed)
+
+
+def smooth_without_borrowed(points: np.ndarray, evidence: np.ndarray, lam: float, scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every trajectory of ``points`` (F, K, 3) smoothed from its ``evidence`` weights (F, K), a foot about
+    its ankle; evidence that is the other side's keypoint (:mod:`.borrowed`, within the outlier
+    ``scale``) left out and the trajectories smoothed again without it. Returns the (F, K, 3) positions,
+    (F, K) final weights, the evidence weights they started from and (F, K) where evidence was borrowed."""
+    sm, w = smooth_keypoints(points, evidence, lam, scale, FEET_ON_ANKLES)
+    borrowed = borrowed_evidence(points, evidence, sm, w, scale)
+    if borrowed.any():
+        evidence = np.where(borrowed, 0.0, evidence)
+        sm, w = smooth_keypoints(points, evidence, lam, scale, FEET_ON_ANKLES)
+    return sm, w, evidence, borrowed
 
 
 def hold_weights(weights: np.ndarray, borrowed: np.ndarray) -> np.ndarray:
