@@ -26,8 +26,8 @@ import cv2
 import numpy as np
 from scipy import ndimage as ndi
 
-from bench_tracking import SHARED, ground_truth, per_frame  # the same per-frame run and ground truth as the tracking benchmark
-from hullpose.evaluation import evaluate_arrays
+from bench_tracking import SHARED, per_frame  # the same per-frame run as the tracking benchmark
+from hullpose.evaluation import evaluate_arrays, ground_truth_of
 from hullpose.hull.silhouettes import RaggedParams, boundary_roughness
 from hullpose.pipeline import PipelineOptions
 from hullpose.tracking import track
@@ -82,7 +82,7 @@ def noisy_copy(root: Path, dst: Path, level: float) -> float:
 def measure(root: Path, options: PipelineOptions = PipelineOptions()) -> tuple[str, dict]:
     """Per frame and tracked evaluations of a capture, and the median closing radius the pipeline chose."""
     run = per_frame(root, options)
-    gt = ground_truth(root, run.frames)
+    gt = ground_truth_of(root, run.frames)
     tracked = track(run.frames, run.keypoints, run.fps, **run.evidence)
     radii = [_closing_radius(notes) for notes in run.notes]
     return f"{statistics.median(radii):.0f}", {

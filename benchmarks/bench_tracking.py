@@ -69,11 +69,6 @@ def per_frame(root: Path, options: PipelineOptions = PipelineOptions()) -> PerFr
     return PerFrame(cap.frames, kp, evidence, ms, known_fps(cap)[0], len(cap.cameras), [r.notes for r in results])
 
 
-def ground_truth(root: Path, frames: list[int]) -> np.ndarray:
-    """The capture's ground-truth keypoints of ``frames`` (F, 18, 3)."""
-    return ground_truth_of(root, frames)
-
-
 def _row(name: str, how: str, ev: Evaluation) -> str:
     return (
         f"| {name} | {how} | {ev.mpjpe_mm:.1f} | {100 * ev.pck50:.1f} | {100 * ev.presence:.1f} | {100 * ev.swapped:.1f} "
@@ -145,7 +140,7 @@ def _report(
         frames, kp, evidence, pipeline_ms, fps, cameras, _ = per_frame(root, options)
         if not rows:
             _warm_up(frames, kp, fps, params, evidence, online)
-        gt = ground_truth(root, frames)
+        gt = ground_truth_of(root, frames)
         t0 = time.perf_counter()
         tracked = track(frames, kp, fps, params, **evidence)
         track_ms = (time.perf_counter() - t0) * 1000 / len(frames)
