@@ -242,6 +242,22 @@ def test_boundary_roughness_tells_ragged_outlines_from_smooth_ones(smooth_masks)
     assert boundary_roughness(np.zeros((50, 60), bool)) == 0.0
 
 
+def test_small_clean_silhouettes_with_limbs_a_pixel_apart_are_not_ragged():
+    """In a small image a hanging arm runs a pixel or two from the torso, and a 1-pixel closing fills
+    that gap along its whole length: one long spot of change, not an outline bitten all along."""
+    from hullpose.hull.silhouettes import RaggedParams, boundary_roughness, bounding_rect, close_ragged
+
+    params = RaggedParams()
+    limit = params.roughness
+    cams = syn.ring_cameras(4, size=(480, 360), height=1.2, phase=90.0)  # 01 and 03 face the person, at hip height
+    for frame in (0, 10, 20):
+        masks = syn.render_masks(cams, syn.motion_pose("squat", frame, 30.0))
+        assert all(params.min_size <= max(bounding_rect(m)[2:]) < 300 for m in masks)  # judged, and small
+        assert all(boundary_roughness(m) < 0.7 * limit for m in masks)
+        assert close_ragged(masks)[1] == [0] * len(masks)
+        assert all(boundary_roughness(_ragged(m, seed=frame + i)) > 1.5 * limit for i, m in enumerate(masks))
+
+
 def test_notch_radii_are_the_notches_half_widths():
     from hullpose.hull.silhouettes import notch_radii
 

@@ -209,11 +209,15 @@ def close_gaps_crop(mask: np.ndarray, radius: int, rect: Rect | None = None) -> 
 
 
 def boundary_roughness(mask: np.ndarray, rect: Rect | None = None) -> float:
-    """Share of a silhouette's boundary pixels that a 1-pixel opening and closing changes (0 for no silhouette).
+    """How bitten a silhouette's outline is: the pixels that a 1-pixel opening and closing changes, each
+    connected spot of them counted for at most :data:`SPOT_PIXELS`, per boundary pixel (0 for no silhouette).
 
     A rendered or well-segmented outline is smooth at the pixel scale, with a few small bites at fingers
-    and creases: 0.002-0.06 per mask on the shared captures, 0.008-0.04 on the real dancer frame. Noisy
-    segmentation bites into and bulges out of the whole outline: 0.11-0.17 on every mask of dance_noisy.
+    and creases. Noisy segmentation bites into and bulges out of the whole outline, spot after spot. A
+    gap of a pixel or two between a hanging arm and the torso, or a limb two pixels thin, is one long
+    spot: counted in full it made small clean images look ragged (a capsule body 150-250 px tall: up to
+    0.13), so a spot counts as one bite. ``python benchmarks/bench_ragged.py [--synthetic]`` measures
+    clean and noisy masks.
     """
     crop = _crop(mask, 2, rect)
     if crop is None:
@@ -223,7 +227,13 @@ def boundary_roughness(mask: np.ndarray, rect: Rect | None = None) -> float:
     k = _disk(1)
     smooth = cv2.morphologyEx(cv2.morphologyEx(crop, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
     changed = cv2.bitwise_and(cv2.absdiff(smooth, crop), cv2.dilate(ring, np.ones((3, 3), np.uint8)))
-    return cv2.countNonZero(changed) / max(n_boundary, 1)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(changed, connectivity=8)
+    bitten = np.minimum(stats[1:, cv2.CC_STAT_AREA], SPOT_PIXELS).sum() if n > 1 else 0
+    return float(bitten) / max(n_boundary, 1)
+
+
+#: Most pixels one connected spot of change counts for in :func:`boundary_roughness`.
+SPOT_PIXELS = 2
 
 
 def _closed(crop: np.ndarray, radius: int) -> np.ndarray:
@@ -274,9 +284,10 @@ def notch_radii(mask: np.ndarray, max_radius: int = 16, rect: Rect | None = None
 class RaggedParams:
     """When and how much :func:`close_ragged` closes a frame's silhouettes."""
 
-    #: A mask whose :func:`boundary_roughness` exceeds this is ragged (clean ones: at most 0.06 measured;
-    #: dance_noisy's: at least 0.11). 0 disables the closing.
-    roughness: float = 0.08
+    #: A mask whose :func:`boundary_roughness` exceeds this is ragged: the geometric middle of the clean
+    #: masks' largest (0.038, the real dancer's; the capsule body's in images of 320x240 to 640x480: 0.028)
+    #: and dance_noisy's smallest (0.081). 0 disables the closing.
+    roughness: float = 0.055
     #: Ragged masks are closed with a radius of this percentile of their notches' half-widths.
     notch_percentile: float = 98.0
     #: Largest closing radius (pixels) considered.
