@@ -258,6 +258,16 @@ def test_small_clean_silhouettes_with_limbs_a_pixel_apart_are_not_ragged():
         assert all(boundary_roughness(_ragged(m, seed=frame + i)) > 1.5 * limit for i, m in enumerate(masks))
 
 
+def test_boundary_roughness_above_a_threshold_decides_as_the_full_measure(smooth_masks):
+    from hullpose.hull.silhouettes import boundary_roughness
+
+    masks = list(smooth_masks) + [_ragged(m, seed=i) for i, m in enumerate(smooth_masks)]
+    for m in masks:
+        full = boundary_roughness(m)
+        for above in (0.5 * full, full, 2 * full + 1e-3):
+            assert (boundary_roughness(m, above=above) > above) == (full > above)
+
+
 def test_notch_radii_are_the_notches_half_widths():
     from hullpose.hull.silhouettes import notch_radii
 

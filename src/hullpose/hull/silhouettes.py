@@ -208,7 +208,7 @@ def close_gaps_crop(mask: np.ndarray, radius: int, rect: Rect | None = None) -> 
     return np.bitwise_or(closed, inside), (x, y, w, h)
 
 
-def boundary_roughness(mask: np.ndarray, rect: Rect | None = None) -> float:
+def boundary_roughness(mask: np.ndarray, rect: Rect | None = None, above: float | None = None) -> float:
     """How bitten a silhouette's outline is: the pixels that a 1-pixel opening and closing changes, each
     connected spot of them counted for at most :data:`SPOT_PIXELS`, per boundary pixel (0 for no silhouette).
 
@@ -218,18 +218,37 @@ def boundary_roughness(mask: np.ndarray, rect: Rect | None = None) -> float:
     spot: counted in full it made small clean images look ragged (a capsule body 150-250 px tall: up to
     0.13), so a spot counts as one bite. ``python benchmarks/bench_ragged.py [--synthetic]`` measures
     clean and noisy masks.
+
+    ``above``: only whether the roughness exceeds this matters. The changed pixels' share, spots
+    uncounted, is then returned when it is already no more than ``above`` (it bounds the roughness from
+    above), which spares labelling the spots of most clean masks.
     """
     crop = _crop(mask, 2, rect)
     if crop is None:
         return 0.0
     ring = cv2.subtract(crop, cv2.erode(crop, np.ones((3, 3), np.uint8)))
-    n_boundary = cv2.countNonZero(ring)
+    n_boundary = max(cv2.countNonZero(ring), 1)
     k = _disk(1)
     smooth = cv2.morphologyEx(cv2.morphologyEx(crop, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
     changed = cv2.bitwise_and(cv2.absdiff(smooth, crop), cv2.dilate(ring, np.ones((3, 3), np.uint8)))
-    n, _, stats, _ = cv2.connectedComponentsWithStats(changed, connectivity=8)
-    bitten = np.minimum(stats[1:, cv2.CC_STAT_AREA], SPOT_PIXELS).sum() if n > 1 else 0
-    return float(bitten) / max(n_boundary, 1)
+    if above is not None and cv2.countNonZero(changed) / n_boundary <= above:
+        return cv2.countNonZero(changed) / n_boundary
+    return _spot_capped_count(changed) / n_boundary
+
+
+def _spot_capped_count(changed: np.ndarray) -> float:
+    """The nonzero pixels of ``changed`` (uint8), each 8-connected spot counted for at most :data:`SPOT_PIXELS`.
+
+    Spot sizes are counted over the few nonzero pixels only: OpenCV's labelling with statistics scans
+    the whole crop again (0.9 ms on a 1600x1200 capture's mask, against 0.2 ms for this).
+    """
+    points = cv2.findNonZero(changed)
+    if points is None:
+        return 0.0
+    n, labels = cv2.connectedComponents(changed, connectivity=8)
+    xy = points.reshape(-1, 2)
+    areas = np.bincount(labels[xy[:, 1], xy[:, 0]], minlength=n)[1:]
+    return float(np.minimum(areas, SPOT_PIXELS).sum())
 
 
 #: Most pixels one connected spot of change counts for in :func:`boundary_roughness`.
@@ -328,7 +347,7 @@ def close_ragged(
 
     def judge(i: int) -> tuple[Rect, bool]:
         rect = bounding_rect(masks[i]) if rects is None else rects[i]
-        return rect, max(rect[2:]) >= params.min_size and boundary_roughness(masks[i], rect) > params.roughness
+        return rect, max(rect[2:]) >= params.min_size and boundary_roughness(masks[i], rect, above=params.roughness) > params.roughness
 
     judged = per_mask(judge, len(masks))
     rects = [rect for rect, _ in judged]
