@@ -215,8 +215,8 @@ def boundary_roughness(mask: np.ndarray, rect: Rect | None = None, above: float 
     A rendered or well-segmented outline is smooth at the pixel scale, with a few small bites at fingers
     and creases. Noisy segmentation bites into and bulges out of the whole outline, spot after spot. A
     gap of a pixel or two between a hanging arm and the torso, or a limb two pixels thin, is one long
-    spot: counted in full it made small clean images look ragged (a capsule body 150-250 px tall: up to
-    0.13), so a spot counts as one bite. ``python benchmarks/bench_ragged.py [--synthetic]`` measures
+    spot: counted in full it made small clean images look ragged (a body 150-250 px tall, its arms by
+    its sides), so a spot counts as one bite. ``python benchmarks/bench_ragged.py [--synthetic]`` measures
     clean and noisy masks.
 
     ``above``: only whether the roughness exceeds this matters. The changed pixels' share, spots
