@@ -314,8 +314,7 @@ class RaggedParams:
     #: The notches are measured on at most this many of the ragged masks.
     sample_masks: int = 4
     #: Silhouettes whose bounding rectangle is smaller than this (longest side, pixels) are never judged:
-    #: there a limb is a few pixels wide and the pixel grid alone makes a smooth outline rough (a rendered
-    #: walker 75 px tall: 0.07-0.24; 150 px: 0.02-0.06; 300 px and more: at most 0.02).
+    #: there a limb is a pixel or two wide and the pixel grid alone makes a smooth outline rough.
     min_size: int = 150
 
 
