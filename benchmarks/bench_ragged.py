@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench_noisier import jagged, noisy_copy
+from bench_noisier import noisy_copy
 from hullpose import synthetic
 from hullpose.io.capture import open_capture
 from hullpose.pipeline import Reconstructor

@@ -208,6 +208,10 @@ def close_gaps_crop(mask: np.ndarray, radius: int, rect: Rect | None = None) -> 
     return np.bitwise_or(closed, inside), (x, y, w, h)
 
 
+#: Most pixels one connected spot of change counts for in :func:`boundary_roughness`.
+SPOT_PIXELS = 2
+
+
 def boundary_roughness(mask: np.ndarray, rect: Rect | None = None, above: float | None = None) -> float:
     """How bitten a silhouette's outline is: the pixels that a 1-pixel opening and closing changes, each
     connected spot of them counted for at most :data:`SPOT_PIXELS`, per boundary pixel (0 for no silhouette).
@@ -231,8 +235,9 @@ def boundary_roughness(mask: np.ndarray, rect: Rect | None = None, above: float 
     k = _disk(1)
     smooth = cv2.morphologyEx(cv2.morphologyEx(crop, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
     changed = cv2.bitwise_and(cv2.absdiff(smooth, crop), cv2.dilate(ring, np.ones((3, 3), np.uint8)))
-    if above is not None and cv2.countNonZero(changed) / n_boundary <= above:
-        return cv2.countNonZero(changed) / n_boundary
+    plain = cv2.countNonZero(changed) / n_boundary
+    if above is not None and plain <= above:
+        return plain
     return _spot_capped_count(changed) / n_boundary
 
 
@@ -249,10 +254,6 @@ def _spot_capped_count(changed: np.ndarray) -> float:
     xy = points.reshape(-1, 2)
     areas = np.bincount(labels[xy[:, 1], xy[:, 0]], minlength=n)[1:]
     return float(np.minimum(areas, SPOT_PIXELS).sum())
-
-
-#: Most pixels one connected spot of change counts for in :func:`boundary_roughness`.
-SPOT_PIXELS = 2
 
 
 def _closed(crop: np.ndarray, radius: int) -> np.ndarray:
