@@ -258,6 +258,23 @@ def test_small_clean_silhouettes_with_limbs_a_pixel_apart_are_not_ragged():
         assert all(boundary_roughness(_ragged(m, seed=frame + i)) > 1.5 * limit for i, m in enumerate(masks))
 
 
+def test_close_ragged_keeps_the_radius_within_a_share_of_a_small_silhouette():
+    """A body 200-300 px tall has few noise notches, and its real gaps (between the legs, beside the arms)
+    take their high percentile: the radius stays within 2 % of the silhouettes' size instead."""
+    from hullpose.hull.silhouettes import RaggedParams, bounding_rect, close_ragged, notch_radii
+
+    params = RaggedParams()
+    cams = syn.ring_cameras(4, size=(480, 360))
+    bitten = [_ragged(m, seed=i, bulges=False) for i, m in enumerate(syn.render_masks(cams, syn.motion_pose("walk", 10, 30.0)))]
+    size = float(np.median([max(bounding_rect(m)[2:]) for m in bitten]))
+    uncapped = int(np.ceil(np.percentile(np.concatenate([notch_radii(m, params.max_radius) for m in bitten]), params.notch_percentile)))
+    _, radii = close_ragged(bitten)
+    assert uncapped > params.max_relative_radius * size  # the cap binds here
+    assert set(radii) == {max(1, int(params.max_relative_radius * size))}
+    _, free = close_ragged(bitten, RaggedParams(max_relative_radius=1.0))
+    assert set(free) == {uncapped}
+
+
 def test_boundary_roughness_above_a_threshold_decides_as_the_full_measure(smooth_masks):
     from hullpose.hull.silhouettes import boundary_roughness
 

@@ -312,6 +312,11 @@ class RaggedParams:
     notch_percentile: float = 98.0
     #: Largest closing radius (pixels) considered.
     max_radius: int = 16
+    #: Largest closing radius as a share of the ragged silhouettes' (median) longest side. Where a body is
+    #: a few hundred pixels tall its noise makes few notches, and the real gaps between its limbs take
+    #: the notches' high percentile (a capsule body 300 px tall: 7-10 px): a closing that wide merges
+    #: arms and legs into the trunk. dance_noisy's closings, 9-13 px on silhouettes of 550-740 px, stay within it.
+    max_relative_radius: float = 0.02
     #: The notches are measured on at most this many of the ragged masks.
     sample_masks: int = 4
     #: Silhouettes whose bounding rectangle is smaller than this (longest side, pixels) are never judged:
@@ -332,8 +337,9 @@ def close_ragged(
     a slot into the hull, and the slots' ridges become loops and false branches of the skeleton (the
     bulges are harmless: the other cameras carve them). On ragged masks nearly every notch must close:
     the radius is a high percentile of the notches' half-widths, pooled over the frame's ragged masks,
-    so it follows the noise's own scale (9-13 px on dance_noisy). Smooth masks are left as they are: on
-    them a closing that wide would also fill the real gaps between limbs held close together.
+    so it follows the noise's own scale (9-13 px on dance_noisy), up to a share of the silhouettes' size
+    (:attr:`RaggedParams.max_relative_radius`). Smooth masks are left as they are: on them a closing
+    that wide would also fill the real gaps between limbs held close together.
 
     ``per_mask(fn, n)`` computes ``[fn(i) for i in range(n)]``, e.g. over threads; ``rects``: the masks'
     bounding rectangles, if known (the closing stays inside them).
@@ -360,7 +366,9 @@ def close_ragged(
     radii = np.concatenate(per_mask(lambda k: notch_radii(masks[sample[k]], params.max_radius, rects[sample[k]]), len(sample)))
     if len(radii) == 0:
         return masks, untouched
-    radius = int(min(np.ceil(np.percentile(radii, params.notch_percentile)), params.max_radius))
+    size = float(np.median([max(rects[i][2:]) for i in ragged]))
+    limit = min(params.max_radius, max(1, int(params.max_relative_radius * size)))
+    radius = int(min(np.ceil(np.percentile(radii, params.notch_percentile)), limit))
 
     def close(i: int) -> np.ndarray:
         return _close_within(masks[i], _octagon_pad(radius), lambda crop: _closed(crop, radius), rects[i])
