@@ -9,7 +9,11 @@ reconstructed from those masks and tracked, as ``hullpose run`` does. Prints, pe
 the masks' roughness, the closing radius the pipeline chose, and per frame against tracked the MPJPE,
 frames over 100 mm and presence.
 
-    python benchmarks/bench_noisier.py [--captures squat,kick] [--levels 1,2] [--notch-percentile 98]
+    python benchmarks/bench_noisier.py [--captures squat,kick] [--levels 1,2] [--notch-percentile 98] [--max-relative-radius 0.02] [--synthetic]
+
+``--synthetic`` does the same on the package's capsule body (a walk and a deep squat, 8 cameras at
+640x480, 40 frames; levels 0.4 and 1 by default: 0.4 makes cells of 2 px, level 1's share of a
+1600x1200 image), where a body a few hundred pixels tall leaves the noise few notches.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from bench_tracking import SHARED, per_frame  # the same per-frame run as the tracking benchmark
+from hullpose import synthetic
 from hullpose.evaluation import evaluate_arrays, ground_truth_of
 from hullpose.hull.silhouettes import RaggedParams, boundary_roughness
 from hullpose.pipeline import PipelineOptions
@@ -100,29 +105,49 @@ def _closing_radius(notes: list[str]) -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--captures", default="squat,kick", help="comma-separated shared captures with clean masks")
-    ap.add_argument("--levels", default="1,2", help="comma-separated noise levels (1: notches like dance_noisy's)")
+    ap.add_argument("--levels", default=None, help="comma-separated noise levels (1: notches like dance_noisy's; default 1,2, or 0.4,1 with --synthetic)")
     ap.add_argument("--notch-percentile", type=float, default=RaggedParams.notch_percentile, help="ragged masks' closing radius percentile")
+    ap.add_argument("--max-relative-radius", type=float, default=RaggedParams.max_relative_radius, help="ragged masks' largest closing radius, a share of their size")
+    ap.add_argument("--synthetic", action="store_true", help=f"the package's capsule body ({', '.join(SYNTHETIC_MOTIONS)}) at {SYNTHETIC_SIZE[0]}x{SYNTHETIC_SIZE[1]} instead")
     args = ap.parse_args(argv)
-    options = PipelineOptions(ragged=RaggedParams(notch_percentile=args.notch_percentile))
-    if not SHARED.is_dir():
+    options = PipelineOptions(ragged=RaggedParams(notch_percentile=args.notch_percentile, max_relative_radius=args.max_relative_radius))
+    levels = [float(v) for v in (args.levels or ("0.4,1" if args.synthetic else "1,2")).split(",")]
+    if not args.synthetic and not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
         return 0
     print("| capture | level | roughness (median) | closing radius px | per frame MPJPE mm | tracked MPJPE mm | frames > 100 mm % (per frame / tracked) | presence % (tracked) |")
     print("|---|---|---|---|---|---|---|---|")
-    for name in args.captures.split(","):
-        for level in (float(v) for v in args.levels.split(",")):
-            with tempfile.TemporaryDirectory() as tmp:
-                root = Path(tmp) / name
-                rough = noisy_copy(SHARED / name, root, level)
+    with tempfile.TemporaryDirectory() as tmp:
+        sources = _synthetic_sources(Path(tmp)) if args.synthetic else {name: SHARED / name for name in args.captures.split(",")}
+        for name, source in sources.items():
+            for level in levels:
+                root = Path(tmp) / f"{source.name}_{level:g}"
+                rough = noisy_copy(source, root, level)
                 radius, ev = measure(root, options)
-            pf, tr = ev["per frame"], ev["tracked"]
-            print(
-                f"| {name} | {level:g} | {rough:.3f} | {radius} | {pf.mpjpe_mm:.1f} | {tr.mpjpe_mm:.1f} "
-                f"| {100 * pf.over_100:.1f} / {100 * tr.over_100:.1f} | {100 * tr.presence:.1f} |",
-                flush=True,
-            )
-            print(f"  {name} {level:g}: done", file=sys.stderr, flush=True)
+                print(_row(name, level, rough, radius, ev), flush=True)
+                print(f"  {name} {level:g}: done", file=sys.stderr, flush=True)
     return 0
+
+
+#: The ``--synthetic`` captures: motions of the capsule body, image size, 8 cameras, 40 frames.
+SYNTHETIC_MOTIONS = ("walk", "squat")
+SYNTHETIC_SIZE = (640, 480)
+
+
+def _synthetic_sources(folder: Path) -> dict[str, Path]:
+    """Clean capsule-body captures in ``folder``, by row name."""
+    return {
+        f"capsule {motion}": synthetic.write_capture(folder / motion, motion=motion, frames=40, cameras=8, size=SYNTHETIC_SIZE, rgb=False)
+        for motion in SYNTHETIC_MOTIONS
+    }
+
+
+def _row(name: str, level: float, rough: float, radius: str, ev: dict) -> str:
+    pf, tr = ev["per frame"], ev["tracked"]
+    return (
+        f"| {name} | {level:g} | {rough:.3f} | {radius} | {pf.mpjpe_mm:.1f} | {tr.mpjpe_mm:.1f} "
+        f"| {100 * pf.over_100:.1f} / {100 * tr.over_100:.1f} | {100 * tr.presence:.1f} |"
+    )
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ capture, per frame against tracked: MPJPE, PCK@50, presence, left/right swaps, f
 acceleration error and the spread of the limb bones' lengths; then the time tracking takes per frame
 against the per-frame pipeline's. Prints markdown tables.
 
-    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online] [--notch-percentile 98]
+    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online] [--notch-percentile 98] [--max-relative-radius 0.02]
     python benchmarks/bench_tracking.py --synthetic [--frames 40] [--online]
 
 ``--synthetic`` measures the same on the package's own capsule body instead (no shared data needed):
@@ -85,8 +85,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--per-keypoint", action="store_true", help="also print each keypoint's tracked error")
     ap.add_argument("--online", action="store_true", help="also track online (default lag, and none) against offline")
     ap.add_argument("--notch-percentile", type=float, default=RaggedParams.notch_percentile, help="ragged masks' closing radius percentile")
+    ap.add_argument("--max-relative-radius", type=float, default=RaggedParams.max_relative_radius, help="ragged masks' largest closing radius, a share of their size")
     args = ap.parse_args(argv)
-    options = PipelineOptions(ragged=RaggedParams(notch_percentile=args.notch_percentile))
+    options = PipelineOptions(ragged=RaggedParams(notch_percentile=args.notch_percentile, max_relative_radius=args.max_relative_radius))
     if not args.synthetic and not SHARED.is_dir():
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
         return 0
