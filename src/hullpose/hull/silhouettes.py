@@ -315,7 +315,7 @@ class RaggedParams:
     #: Largest closing radius as a share of the ragged silhouettes' (median) longest side. Where a body is
     #: a few hundred pixels tall its noise makes few notches, and the real gaps between its limbs take
     #: the notches' high percentile (a capsule body 250-300 px tall: 8-11 px): a closing that wide merges
-    #: arms and legs into the trunk. dance_noisy's closings, 9-13 px on silhouettes of 550-740 px, stay within it.
+    #: arms and legs into the trunk. dance_noisy's closings, 9-13 px on silhouettes of 530-740 px, stay within it.
     max_relative_radius: float = 0.02
     #: The notches are measured on at most this many of the ragged masks.
     sample_masks: int = 4
