@@ -79,8 +79,7 @@ def _noisy(root: Path, level: int) -> Path:
     if level == 0:
         return root
     dst = root.with_name(f"{root.name}_jagged{level}")
-    if not dst.exists():
-        noisy_copy(root, dst, level)
+    noisy_copy(root, dst, level)
     return dst
 
 
