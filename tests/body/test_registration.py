@@ -17,13 +17,20 @@ from hullpose.hull.volume import Volume
 
 
 @pytest.fixture(scope="module")
-def raise_arms(tmp_path_factory):
-    path = synthetic.write_capture(tmp_path_factory.mktemp("reg") / "raise_arms", motion="raise_arms", frames=4, cameras=8, size=(640, 480), rgb=False, seed=3)
+def raise_arms_capture(tmp_path_factory):
+    return synthetic.write_capture(tmp_path_factory.mktemp("reg") / "raise_arms", motion="raise_arms", frames=4, cameras=8, size=(640, 480), rgb=False, seed=3)
+
+
+def _reconstructed(path):
     cap = open_capture(path)
     rec = Reconstructor(cap, PipelineOptions(grid_height=128))
-    results = [rec.keypoints(f) for f in cap.frames]
-    _, gt, _ = read_keypoints(path / "gt" / "keypoints3d.json")
-    return results, gt
+    return [rec.keypoints(f) for f in cap.frames]
+
+
+@pytest.fixture(scope="module")
+def raise_arms(raise_arms_capture):
+    _, gt, _ = read_keypoints(raise_arms_capture / "gt" / "keypoints3d.json")
+    return _reconstructed(raise_arms_capture), gt
 
 
 def test_every_keypoint_is_found_with_a_confidence(raise_arms):
@@ -283,3 +290,59 @@ def test_empty_skeleton_gives_no_keypoints_and_a_reason():
     reg = register(vol, hull)
     assert np.all(reg.keypoints[:, 3] == 0) and reg.reason
     assert len(KEYPOINT_NAMES) == reg.keypoints.shape[0]
+
+
+def _rule4_with(monkeypatch, terms: dict, fits: dict):
+    """find_head over candidates with given graph terms (centrality, branch) and sphere fits (radius,
+    residual), at stature0 = 1; returns the head, its margin and the candidates that were fitted."""
+    from hullpose.body import head as rule4
+
+    fitted = []
+    monkeypatch.setattr(rule4, "upper_extremities", lambda ev, ends: list(ends))
+    monkeypatch.setattr(rule4, "graph_terms", lambda ev, n, ends, s: terms[n])
+
+    def fit(ev, point, reach):
+        fitted.append(int(point[0]))
+        return fits[int(point[0])]
+
+    monkeypatch.setattr(rule4, "_head_fit", fit)
+
+    class Ends:
+        def end_point(self, n):
+            return np.array([float(n), 0.0, 0.0])
+
+    head, margin = rule4.find_head(Ends(), list(terms), 1.0)
+    return head, margin, fitted
+
+
+def test_rule4_says_how_far_the_next_best_head_scores(monkeypatch):
+    """The margin is the next best candidate's score less the head's, inf beyond HEAD_MARGIN; a rival
+    whose graph terms alone already lose, but by less than the margin, is fitted to know it."""
+    from hullpose.body.head import HEAD_FIT_RADIUS as r  # a sphere of a head's size: no size term
+    from hullpose.body.head import HEAD_MARGIN
+
+    head, margin, _ = _rule4_with(monkeypatch, {1: (3.0, 0.8), 2: (3.0, 0.2)}, {1: (r, 0.2 * r), 2: (r, 0.2 * r)})
+    assert head == 1 and margin == np.inf  # scores 2.4 and 3.0
+    head, margin, fitted = _rule4_with(monkeypatch, {1: (2.9, 0.8), 2: (3.25, 0.8)}, {1: (r, 0.3 * r), 2: (r, 0.0)})
+    assert head == 1 and margin == pytest.approx(0.05) and margin < HEAD_MARGIN  # scores 2.4 and 2.45
+    assert fitted == [1, 2]  # graph terms 2.1 and 2.45: the second loses by 0.05 before its fit
+    head, margin, fitted = _rule4_with(monkeypatch, {1: (2.9, 0.8), 2: (3.5, 0.8)}, {1: (r, 0.3 * r), 2: (r, 0.0)})
+    assert head == 1 and margin == np.inf and fitted == [1]  # graph terms 2.7: not fitted
+
+
+def test_an_ambiguous_head_lowers_the_trunk_tops_confidence_only(monkeypatch, raise_arms, raise_arms_capture):
+    """A frame whose rule 4 had a close rival: the head, neck, chest and shoulders come with a third of
+    their confidence, every other keypoint and every position as before, and a note says why."""
+    from hullpose.body import registration
+    from hullpose.body.registration import AMBIGUOUS_HEAD, TRUNK_TOP
+
+    sure, _ = raise_arms
+    real = registration.find_head
+    monkeypatch.setattr(registration, "find_head", lambda *a: (real(*a)[0], 0.05))
+    top = [INDEX[n] for n in TRUNK_TOP]
+    rest = [k for k in range(18) if k not in top]
+    for r0, r1 in zip(sure, _reconstructed(raise_arms_capture)):
+        np.testing.assert_allclose(r1.keypoints[:, :3], r0.keypoints[:, :3])
+        np.testing.assert_allclose(r1.keypoints[top, 3], r0.keypoints[top, 3] * AMBIGUOUS_HEAD)
+        np.testing.assert_allclose(r1.keypoints[rest, 3], r0.keypoints[rest, 3])
+        assert any("head ambiguous" in n for n in r1.notes)

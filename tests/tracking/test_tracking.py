@@ -279,3 +279,31 @@ def test_frames_without_ankles_track_without_warnings():
         warnings.simplefilter("error")
         tracked = track(list(range(12)), kp, FPS)
     assert np.isfinite(tracked.keypoints[..., :3]).all()
+
+
+@pytest.mark.parametrize("tracker, worst", [(track, 0.05), (track_online, 0.14)], ids=["offline", "online"])
+def test_a_run_of_heads_found_on_a_hand_is_not_followed_when_doubted(tracker, worst):
+    """In a guard seen by six cameras the per-frame method took the fists for the head in five of nine
+    frames, with the neck and chest traced from there. Those frames' heads are ambiguous, so the trunk's
+    top comes with a third of its confidence (:data:`hullpose.body.registration.AMBIGUOUS_HEAD`), and
+    the track keeps to the frames sure of their head (3.8 cm off at most offline, 11.9 online); at full
+    confidence it followed the fists, 32 cm from the head."""
+    from hullpose.body.registration import AMBIGUOUS_HEAD, TRUNK_TOP
+
+    truth = guard(30)
+    kp = observed(truth, 0.01, seed=6)
+    top = [INDEX[n] for n in TRUNK_TOP]
+    wrong = [10, 11, 12, 13, 15]
+    fists = 0.5 * (truth[:, INDEX["left_hand"]] + truth[:, INDEX["right_hand"]])
+    for f in wrong:
+        kp[f, INDEX["head"], :3] = fists[f]
+        kp[f, INDEX["neck"], :3] = fists[f] - [0.0, 0.05, 0.12]
+        kp[f, INDEX["chest"], :3] += [0.0, 0.06, -0.08]
+
+    def head_error(keypoints):
+        result = tracker(list(range(30)), keypoints, FPS)
+        return np.linalg.norm(result.keypoints[wrong, INDEX["head"], :3] - truth[wrong, INDEX["head"]], axis=-1).max()
+
+    doubted = kp.copy()
+    doubted[np.ix_(wrong, top, [3])] *= AMBIGUOUS_HEAD
+    assert head_error(doubted) < worst and head_error(kp) > 0.2

@@ -21,6 +21,10 @@ from hullpose.body.proportions import HEAD_RADIUS
 #: branch counts as a head and neck (0.2 ~ 0.27 H, from the crown to the shoulders' junction).
 HEAD_FIT_RADIUS = 0.05
 HEAD_BRANCH = 0.2
+#: A head whose best rival's score is within this of its own is ambiguous. On the shared captures and
+#: their 4- to 6-camera subsets, 1.7 % of the right heads had a rival this close, and most of the wrong
+#: ones did (fists held at the face in a guard, hands overhead in a fat 4-camera hull).
+HEAD_MARGIN = 0.15
 
 
 def rough_stature(ev: Evidence) -> float:
@@ -77,17 +81,21 @@ def _head_fit(ev: Evidence, point: np.ndarray, reach: float) -> tuple[float, flo
     return ev.cues.fits[key]
 
 
-def find_head(ev: Evidence, ends: list, stature0: float):
-    """Rule 4: the end node of the head among ``ends`` (the extremities).
+def find_head(ev: Evidence, ends: list, stature0: float) -> tuple[object, float]:
+    """Rule 4: the end node of the head among ``ends`` (the extremities), and its margin: how much worse
+    the best other candidate scores (inf when none scores within :data:`HEAD_MARGIN` of it).
 
     The sphere fits (a least-squares fit to a few thousand surface voxels each, most of rule 4's time)
     are made in the order of the candidates' graph terms, and skipped for those whose graph terms alone
-    already lose; ties go to the first candidate, as if every one had been fitted.
+    already lose by the margin; ties go to the first candidate, as if every one had been fitted.
     """
     candidates = upper_extremities(ev, ends)
     terms = {n: graph_terms(ev, n, ends, stature0) for n in candidates}
     scores, best = {}, np.inf
     for n in sorted(candidates, key=lambda n: terms[n][0] - terms[n][1]):
-        scores[n] = head_score(ev, n, terms[n], stature0, give_up_above=best)
+        scores[n] = head_score(ev, n, terms[n], stature0, give_up_above=best + HEAD_MARGIN)
         best = min(best, scores[n])
-    return min(candidates, key=scores.get)
+    head = min(candidates, key=scores.get)
+    rivals = [scores[n] for n in candidates if n != head]
+    margin = min(rivals) - scores[head] if rivals else np.inf
+    return head, float(margin) if margin < HEAD_MARGIN else np.inf

@@ -26,7 +26,7 @@ from hullpose.body.cues import HullCues, PartCentroids
 from hullpose.body.curves import resample
 from hullpose.body.evidence import Estimate, Evidence, RegistrationParams
 from hullpose.body.extremities import find_feet, find_hands
-from hullpose.body.head import extremities, find_head, rough_stature
+from hullpose.body.head import HEAD_MARGIN, extremities, find_head, rough_stature
 from hullpose.body.limbs import arm_joints, folded_knee, leg_joints
 from hullpose.body.proportions import ANKLE_HEIGHT, FOOT_LENGTH, OWNER_REACH, SHANK, THIGH, UPPER_ARM
 from hullpose.body.sides import ARM_JOINTS, LEG_JOINTS, assign_sides, facing, left_then_right
@@ -107,7 +107,7 @@ def _register_pass(sg: SkeletonGraph, hull: Volume, up: np.ndarray, params: Regi
         return Registration(_no_keypoints(), f"the cleaned skeleton has {len(ev.ends)} end point(s); need head, hands and feet", notes, sg)
     stature0 = rough_stature(ev)
     candidates = extremities(ev, stature0)
-    head = find_head(ev, candidates, stature0)
+    head, margin = find_head(ev, candidates, stature0)
     if cuts.anchor is None and cuts.long_cuts:
         return Registration(_no_keypoints(), "first pass", notes, sg, {"head": head})
     if len(ev.ends) < 3:
@@ -120,6 +120,9 @@ def _register_pass(sg: SkeletonGraph, hull: Volume, up: np.ndarray, params: Regi
     ev.stature = estimate_stature(ev, head, feet)
     est = Estimate()
     notes += _label(ev, est, head, feet, hands, pelvis)
+    if margin < HEAD_MARGIN:
+        _doubt_the_trunk_top(est)
+        notes.append(f"head ambiguous: another end scores within {margin:.2f} of it")
     kp = _no_keypoints()
     ok = est.conf > 0
     kp[ok, :3] = hull.to_world(est.pos[ok])
@@ -161,6 +164,19 @@ def _label(ev: Evidence, est: Estimate, head, feet: list, hands: list, pelvis) -
     _fold_knees(est, H)
     midpoints(est, trunk)
     return [note] if note else []
+
+
+#: The keypoints traced from the head down the trunk, whose confidence an ambiguous head scales by
+#: :data:`AMBIGUOUS_HEAD`: where the head was a hand, the neck, chest and shoulders were found on that
+#: hand's arm. The tracker then follows the frames around it that are sure of their head.
+TRUNK_TOP = ("head", "neck", "chest", "left_shoulder", "right_shoulder")
+AMBIGUOUS_HEAD = 1 / 3
+
+
+def _doubt_the_trunk_top(est: Estimate) -> None:
+    """Scale the confidence of :data:`TRUNK_TOP`'s keypoints by :data:`AMBIGUOUS_HEAD`."""
+    for name in TRUNK_TOP:
+        est.set(name, est[name], est.confidence(name) * AMBIGUOUS_HEAD)
 
 
 def _place_shoulders(est: Estimate, sub: np.ndarray, trunk: Trunk, right: np.ndarray, H: float, confidence: float) -> None:
