@@ -56,9 +56,10 @@ class PerFrame(NamedTuple):
     notes: list[list[str]]  # each frame's pipeline notes
 
 
-def per_frame(root: Path, options: PipelineOptions = PipelineOptions()) -> PerFrame:
-    """Every frame of the capture at ``root`` reconstructed from its given masks or images (default options)."""
-    cap = open_capture(root)
+def per_frame(root: Path, options: PipelineOptions = PipelineOptions(), exclude: tuple[str, ...] = ()) -> PerFrame:
+    """Every frame of the capture at ``root`` reconstructed from its given masks or images (default
+    options), without the cameras named in ``exclude``."""
+    cap = open_capture(root, exclude=exclude)
     rec = Reconstructor(cap, options)
     rec.keypoints(cap.frames[0])  # warm-up: numba's caches are not part of a frame's time
     results = [rec.keypoints(f) for f in cap.frames]
