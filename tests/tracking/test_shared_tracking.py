@@ -36,3 +36,23 @@ def test_the_deep_squat_is_tracked_within_its_target():
     assert after.mpjpe_mm <= 25.0, f"tracked MPJPE {after.mpjpe_mm:.1f} mm"
     assert after.over_100 == 0 and after.presence == 1.0 and after.swapped == 0
     assert after.bone_spread_mm < 2.0
+
+
+@pytest.mark.skipif(not (DATA / "kick").is_dir(), reason=f"shared data not found at {DATA}")
+def test_kick_seen_by_six_cameras_has_no_frame_over_100_mm():
+    """Six of kick's eight cameras (two opposite ones left out): the per-frame method takes the fists of
+    the guard for the head in five of the first nine frames, and the track must not follow them (it did
+    at full confidence: 5 % of frames over 100 mm; `benchmarks/bench_subsets.py`)."""
+    names = [c.name for c in open_capture(DATA / "kick").cameras]
+    cap = open_capture(DATA / "kick", exclude=(names[0], names[4]))
+    rec = Reconstructor(cap)
+    results = [rec.keypoints(f) for f in cap.frames]
+    per_frame = np.stack([r.keypoints for r in results])
+    assert sum(any("head ambiguous" in n for n in r.notes) for r in results[:10]) >= 3
+    tracked = track(cap.frames, per_frame, None, medial=[r.medial for r in results], hulls=[r.hull for r in results]).keypoints
+    frames, gt, _ = read_keypoints(DATA / "kick" / "gt" / "keypoints3d.json")
+    gt = gt[[list(frames).index(f) for f in cap.frames]]
+    before, after = evaluate_arrays(per_frame, gt), evaluate_arrays(tracked, gt)
+    assert before.over_100 > 0.05
+    assert after.over_100 == 0 and after.swapped == 0, f"{100 * after.over_100:.1f} % of frames over 100 mm"
+    assert after.mpjpe_mm < 40.0, f"tracked MPJPE {after.mpjpe_mm:.1f} mm"
