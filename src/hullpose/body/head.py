@@ -5,6 +5,7 @@ upper part of the body. Each is scored by how well the hull around it fits a sph
 how central it is along the graph (the head is nearer, geodesically, to the hands and feet than they are
 to each other, whatever the pose, whereas "highest end point" fails with the hands overhead), and by its
 end branch's length (a head sits on a neck; fingers and the ridges of a visual hull make short ones).
+How far the next best candidate's score is from the head's says how sure the choice is.
 """
 
 from __future__ import annotations
