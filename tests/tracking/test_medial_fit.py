@@ -98,6 +98,35 @@ def test_an_untrusted_hand_is_found_on_its_arm():
         assert not none.any() and np.array_equal(same, poses)
 
 
+def test_a_search_starts_from_the_frame_before_when_its_limb_lies_on_the_axis():
+    """The hull shows the arm and, as in a deep squat's bottom, a second arm-like stretch of medial axis
+    from the same shoulder (here the arm turned 25 degrees about the vertical). The track's hand, not
+    trusted, lies on the arm in the first frame and drifts onto that stretch after it. The first frame's
+    limb already lies on the axis, so it anchors the next frame's search: the hand is found on its arm in
+    every frame (searched from the drifted track alone, it was found on the other stretch)."""
+    from scipy.spatial.transform import Rotation
+
+    truth = _raise_arms((30, 31, 32, 33))
+    lengths = sequence_lengths(truth)
+    shoulder, elbow, hand = INDEX["left_shoulder"], INDEX["left_elbow"], INDEX["left_hand"]
+    turn = Rotation.from_euler("z", 25, degrees=True)
+    other = truth.copy()
+    other[:, [elbow, hand]] = truth[:, [shoulder]] + turn.apply((truth[:, [elbow, hand]] - truth[:, [shoulder]]).reshape(-1, 3)).reshape(-1, 2, 3)
+    medial = []
+    for k, o in zip(truth, other):
+        arm = o[[shoulder, elbow, hand]]
+        steps = np.linspace(0, 1, 30)[:, None]
+        medial.append(np.concatenate([_bone_points(k), arm[0] + steps * (arm[1] - arm[0]), arm[1] + steps * (arm[2] - arm[1])]).astype(np.float32))
+    poses = truth.copy()
+    poses[1:, [elbow, hand]] = other[1:, [elbow, hand]] + [0.0, 0.0, 0.02]
+    trusted = np.ones(poses.shape[:2], bool)
+    trusted[:, hand] = False
+    found, moved = search_limb_ends(poses, trusted, medial, lengths, stature_of(lengths))
+    assert not moved[0, hand] and moved[1:, hand].all()
+    assert np.linalg.norm(found[:, hand] - truth[:, hand], axis=1).max() < 0.03
+    assert np.linalg.norm(other[1, hand] - truth[1, hand]) > 0.15  # the other stretch's end is far
+
+
 def test_a_hand_is_not_moved_onto_an_axis_that_does_not_fit_its_arm():
     truth = _raise_arms((30,))
     lengths = sequence_lengths(truth)

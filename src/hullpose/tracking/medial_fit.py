@@ -126,8 +126,9 @@ def search_limb_ends(
     """Hands and ankles the track does not trust (``trusted`` (F, K) False) searched for on the medial axis.
 
     Candidates are the frame's medial points near where the end is expected: beside the end of the
-    frame before (forward sweep) or after (backward sweep) when that one was trusted or found, else the
-    track's own end. Each is scored by how close to the medial axis the best limb from the track's root
+    frame before (forward sweep) or after (backward sweep) when that one was trusted, found, or its
+    tracked limb already lay on the medial axis, else the track's own end (which, where the evidence
+    went astray, drifts away with it: in a deep squat's bottom it drifted from the hand onto the knee). Each is scored by how close to the medial axis the best limb from the track's root
     to it lies (:func:`_limb_offsets`, bones at the skeleton's ``lengths``), plus the same pull towards
     where it was expected as :func:`fit_to_medial_axis`. The best replaces the end, and its limb's middle
     joint the elbow or knee, when it lies within ``tolerance`` x stature of the axis on average and closer
@@ -145,24 +146,31 @@ def search_limb_ends(
     for r, m, e in LIMBS:
         upper, lower = lengths[JOINT_INDEX[KEYPOINT_NAMES[m]]], lengths[JOINT_INDEX[KEYPOINT_NAMES[e]]]
         failed_unanchored: set[int] = set()  # searched from the track's own end: the same search either way
+        on_axis: set[int] = set()  # frames whose tracked limb already lies on the medial axis
         seen = set(usable)
         for step in directions:
             for f in usable[::step]:
-                if trusted[f, e] or moved[f, e]:
+                if trusted[f, e] or moved[f, e] or f in on_axis:
                     continue
                 prev = f - step
-                anchored = prev in seen and (trusted[prev, e] or moved[prev, e])
+                anchored = prev in seen and (trusted[prev, e] or moved[prev, e] or prev in on_axis)
                 if not anchored and f in failed_unanchored:
                     continue
                 expected = out[prev if anchored else f, e]
                 tree = cKDTree(np.asarray(medial[f], float))  # ~50 us: not kept, a long run would hold one a frame
                 found = _search_end(tree, out[f, r], out[f, e], expected, upper, lower, stature, tolerance, _other_bones(out[f], e))
-                if found is not None:
+                if found is ON_AXIS:
+                    on_axis.add(f)
+                elif found is not None:
                     out[f, e], out[f, m] = found
                     moved[f, [m, e]] = True
                 elif not anchored:
                     failed_unanchored.add(f)
     return out, moved
+
+
+#: What :func:`_search_end` returns when the track's own limb already lies on the medial axis.
+ON_AXIS = "on axis"
 
 
 def _other_bones(pose: np.ndarray, end: int) -> np.ndarray:
@@ -180,7 +188,7 @@ def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, 
     clip, pull = _CLIP * stature, 1.0 / stature
     own, _ = _limb_offsets(tree, root, end[None], upper, lower, clip, _SEARCH_CIRCLE)
     if own[0] <= tolerance * stature:  # the track's limb already lies on the axis
-        return None
+        return ON_AXIS
     near = tree.data[tree.query_ball_point(expected, np.sqrt(clip / pull))]
     if len(near) == 0:
         return None
