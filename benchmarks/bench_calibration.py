@@ -5,7 +5,7 @@ of a few mrad and translation of a few mm per camera, seeded: :func:`hullpose.sy
 For each capture (every ``--step``-th frame; silhouettes as ``run`` makes them, or from the images with
 ``name:subtract``): MPJPE with the exact calibration, then with each seed's perturbed one, carving with
 every camera and with all but one (``--min-views N-1``, or for image silhouettes the unsure-camera tolerance
-the confident hull already has).
+the confident hull already has), and the share of frames over 100 mm carving with every camera.
 
     python benchmarks/bench_calibration.py [--captures walk,raise_hands_rgb:subtract] [--seeds 0,1,2] [--rms 2]
 """
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from hullpose.cli import known_fps
-from hullpose.evaluation import evaluate_arrays, ground_truth_of
+from hullpose.evaluation import Evaluation, evaluate_arrays, ground_truth_of
 from hullpose.io.cameras import CameraGroup
 from hullpose.io.capture import open_capture
 from hullpose.io.keypoints import KEYPOINT_NAMES
@@ -31,15 +31,14 @@ from hullpose.synthetic import perturb_cameras, reprojection_rms
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
-def mpjpe(cap, options: PipelineOptions, frames: list[int], gt: np.ndarray, tracked: bool = False) -> tuple[float, float]:
-    """MPJPE (mm) and presence of the per-frame keypoints, or with ``tracked`` of the keypoints a default
-    run writes (the frames reconstructed and then tracked, :func:`~hullpose.pipeline.run_capture`)."""
+def evaluate(cap, options: PipelineOptions, frames: list[int], gt: np.ndarray, tracked: bool = False) -> Evaluation:
+    """The evaluation of the per-frame keypoints, or with ``tracked`` of the keypoints a default run
+    writes (the frames reconstructed and then tracked, :func:`~hullpose.pipeline.run_capture`)."""
     if tracked:
         with tempfile.TemporaryDirectory() as out:
             run = run_capture(cap, Path(out), frames=frames, options=options, workers=1)
         kp = run.tracked.keypoints if run.tracked is not None else np.stack([r.keypoints for r in run.results])
-        ev = evaluate_arrays(kp, gt, frames=frames)
-        return ev.mpjpe_mm, ev.presence
+        return evaluate_arrays(kp, gt, frames=frames)
     rec = Reconstructor(cap, options)
     pred = []
     for f in frames:
@@ -48,8 +47,7 @@ def mpjpe(cap, options: PipelineOptions, frames: list[int], gt: np.ndarray, trac
             kp = np.full((len(KEYPOINT_NAMES), 4), np.nan)
             kp[:, 3] = 0
         pred.append(kp)
-    ev = evaluate_arrays(np.stack(pred), gt)
-    return ev.mpjpe_mm, ev.presence
+    return evaluate_arrays(np.stack(pred), gt, frames=frames)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -64,8 +62,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"skipped: {SHARED} not found (the shared captures are needed)")
         return 0
     seeds = [int(s) for s in args.seeds.split(",")]
-    print("| capture | silhouettes | calibration | RMS px | rotation mrad (mean) | translation mm (mean) | MPJPE mm, all views | MPJPE mm, N-1 views | presence % |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| capture | silhouettes | calibration | RMS px | rotation mrad (mean) | translation mm (mean) | MPJPE mm, all views | MPJPE mm, N-1 views | frames > 100 mm %, all views | presence % |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for spec in args.captures.split(","):
         name, _, source = spec.partition(":")
         source = source or "auto"
@@ -87,9 +85,13 @@ def main(argv: list[str] | None = None) -> int:
             rms = np.sqrt(np.mean([reprojection_rms(a, b, pts) ** 2 for a, b in zip(exact, cams)]))
             rot = np.mean([np.arccos(np.clip((np.trace(a.R.T @ b.R) - 1) / 2, -1, 1)) * 1e3 for a, b in zip(exact, cams)])
             shift = np.mean([np.linalg.norm(a.t - b.t) * 1e3 for a, b in zip(exact, cams)])  # |t' - t|: the centres move more (rotation x distance)
-            m_all, pres = mpjpe(cap, base, frames, gt, args.tracked)
-            m_tol = m_all if image_source else mpjpe(cap, loose, frames, gt, args.tracked)[0]
-            print(f"| {name} | {source} | {label} | {rms:.2f} | {rot:.2f} | {shift:.1f} | {m_all:.1f} | {m_tol:.1f} | {100 * pres:.1f} |", flush=True)
+            ev = evaluate(cap, base, frames, gt, args.tracked)
+            m_tol = ev.mpjpe_mm if image_source else evaluate(cap, loose, frames, gt, args.tracked).mpjpe_mm
+            print(
+                f"| {name} | {source} | {label} | {rms:.2f} | {rot:.2f} | {shift:.1f} | {ev.mpjpe_mm:.1f} | {m_tol:.1f} "
+                f"| {100 * ev.over_100:.1f} | {100 * ev.presence:.1f} |",
+                flush=True,
+            )
         cap.close()
     return 0
 
