@@ -35,10 +35,10 @@ import numpy as np
 from hullpose.body.kinematics import Skeleton, forward_kinematics, inverse_kinematics, joint_keypoints
 from hullpose.hull.sketch import HullSketch
 from hullpose.io.skeleton_file import Motion
-from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
+from hullpose.tracking.bones import hold_to_lengths, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, LABELLINGS, forward_step, step_costs, swap_prior
 from hullpose.tracking.smoothing import kept_half, penalty_for_cutoff
-from hullpose.tracking.track import DEFAULT_FPS, WEAK_EVIDENCE, Tracked, TrackingParams, held_pose, hold_weights, hull_evidence, rejected_frames, rough_size, smooth_without_borrowed
+from hullpose.tracking.track import DEFAULT_FPS, Tracked, TrackingParams, evidence_weights, held_pose, hold_weights, hull_evidence, rejected_frames, rough_size, smooth_without_borrowed
 
 
 @dataclass(frozen=True)
@@ -256,9 +256,8 @@ class OnlineTracker:
         bone, 0 where borrowed) and (W, K) where the evidence was the other side's (:mod:`.borrowed`)."""
         pts = np.stack([r.points for r in self._rows])
         conf = np.stack([r.conf for r in self._rows])
-        stature = stature_of(self._lengths)
-        evidence = conf * np.where(length_outliers(pts, self._lengths, self.params.length_tolerance * stature), WEAK_EVIDENCE, 1.0)
-        return smooth_without_borrowed(pts, evidence, self._lam, stature * self.params.outlier_scale)
+        evidence = evidence_weights(pts, conf, self._lengths, self.params)
+        return smooth_without_borrowed(pts, evidence, self._lam, stature_of(self._lengths) * self.params.outlier_scale)
 
     def _track_newest(self, hull: HullSketch | None, pooled: bool) -> None:
         """Smooth the window, restart it if the track is lost, refine the newest frame's evidence on the

@@ -281,7 +281,7 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
         raise TrackingError(f"cannot track: {exc}") from None
     stature = stature_of(lengths)
     lam = penalty_for_cutoff(params.cutoff_hz, fps / grid.step)
-    evidence = conf * np.where(length_outliers(points, lengths, params.length_tolerance * stature), WEAK_EVIDENCE, 1.0)
+    evidence = evidence_weights(points, conf, lengths, params)
     scale = stature * params.outlier_scale
     *first, evidence, borrowed = smooth_without_borrowed(points, evidence, lam, scale)  # the whole timeline in one stretch
     segments, trust = _segments(evidence, first[1], fps / grid.step, params)
@@ -296,6 +296,14 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
     trusted = kept_half(weights, conf) & ~borrowed
     out[posed, :, 3] = np.where(trusted, conf, params.fitted_confidence)[posed]
     return _Fit(lengths, out, posed, states, root, rot, trusted, borrowed)
+
+
+def evidence_weights(points: np.ndarray, conf: np.ndarray, lengths: np.ndarray, params: TrackingParams) -> np.ndarray:
+    """(F, K) the weights the smoothing starts from: the confidences ``conf`` of ``points`` (F, K, 3), times
+    :data:`WEAK_EVIDENCE` for a keypoint whose bone from its parent is off the skeleton's ``lengths`` by
+    more than the parameters' length tolerance."""
+    wrong = length_outliers(points, lengths, params.length_tolerance * stature_of(lengths))
+    return conf * np.where(wrong, WEAK_EVIDENCE, 1.0)
 
 
 def smooth_without_borrowed(points: np.ndarray, evidence: np.ndarray, lam: float, scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
