@@ -8,6 +8,7 @@ against the per-frame pipeline's. Prints markdown tables.
 
     python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online] [--notch-percentile 98] [--max-relative-radius 0.02]
     python benchmarks/bench_tracking.py --synthetic [--frames 40] [--online]
+    python benchmarks/bench_tracking.py --every 3   # every 3rd frame: the captures at a third of their frame rate
 
 ``--synthetic`` measures the same on the package's own capsule body instead (no shared data needed):
 every built-in motion, a full turn among them, on rings of 12, 8, 6 and 4 cameras (480x360 px masks).
@@ -56,24 +57,26 @@ class PerFrame(NamedTuple):
     notes: list[list[str]]  # each frame's pipeline notes
 
 
-def per_frame(root: Path, options: PipelineOptions = PipelineOptions(), exclude: tuple[str, ...] = ()) -> PerFrame:
-    """Every frame of the capture at ``root`` reconstructed from its given masks or images (default
-    options), without the cameras named in ``exclude``."""
+def per_frame(root: Path, options: PipelineOptions = PipelineOptions(), exclude: tuple[str, ...] = (), every: int = 1) -> PerFrame:
+    """Every ``every``-th frame of the capture at ``root`` reconstructed from its given masks or images
+    (default options), without the cameras named in ``exclude``."""
     cap = open_capture(root, exclude=exclude)
     rec = Reconstructor(cap, options)
     rec.keypoints(cap.frames[0])  # warm-up: numba's caches are not part of a frame's time
-    results = [rec.keypoints(f) for f in cap.frames]
+    frames = cap.frames[::every]
+    results = [rec.keypoints(f) for f in frames]
     kp = np.stack([r.keypoints if r.keypoints is not None else np.full((18, 4), np.nan) for r in results])
     kp[~np.isfinite(kp[..., 3]), 3] = 0
     ms = statistics.median(r.timings["total"] for r in results) * 1000
     evidence = {"medial": [r.medial for r in results], "hulls": [r.hull for r in results]}
-    return PerFrame(cap.frames, kp, evidence, ms, known_fps(cap)[0], len(cap.cameras), [r.notes for r in results])
+    return PerFrame(frames, kp, evidence, ms, known_fps(cap)[0], len(cap.cameras), [r.notes for r in results])
 
 
 def _row(name: str, how: str, ev: Evaluation) -> str:
+    accel = f"{ev.accel_mm:.1f}" if np.isfinite(ev.accel_mm) else "n/a"  # needs three consecutive frames
     return (
         f"| {name} | {how} | {ev.mpjpe_mm:.1f} | {100 * ev.pck50:.1f} | {100 * ev.presence:.1f} | {100 * ev.swapped:.1f} "
-        f"| {100 * ev.over_100:.1f} | {ev.accel_mm:.1f} | {ev.bone_spread_mm:.1f} |"
+        f"| {100 * ev.over_100:.1f} | {accel} | {ev.bone_spread_mm:.1f} |"
     )
 
 
@@ -87,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--online", action="store_true", help="also track online (default lag, and none) against offline")
     ap.add_argument("--notch-percentile", type=float, default=RaggedParams.notch_percentile, help="ragged masks' closing radius percentile")
     ap.add_argument("--max-relative-radius", type=float, default=RaggedParams.max_relative_radius, help="ragged masks' largest closing radius, a share of their size")
+    ap.add_argument("--every", type=int, default=1, metavar="N", help="every N-th frame only: the capture at 1/N of its frame rate")
     args = ap.parse_args(argv)
     options = PipelineOptions(ragged=RaggedParams(notch_percentile=args.notch_percentile, max_relative_radius=args.max_relative_radius))
     if not args.synthetic and not SHARED.is_dir():
@@ -101,9 +105,9 @@ def main(argv: list[str] | None = None) -> int:
                     root = Path(tmp) / f"{motion}_{cameras}"
                     synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=cameras, size=(480, 360), rgb=False)
                     captures[f"{motion}, {cameras}"] = root
-            return _report(captures, params, args.per_keypoint, args.online, options)
+            return _report(captures, params, args.per_keypoint, args.online, options, args.every)
     names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / GROUND_TRUTH).is_file())
-    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options)
+    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options, args.every)
 
 
 #: The online runs of ``--online``: (label, lag in seconds).
@@ -134,12 +138,17 @@ def _warm_up(frames, kp, fps, params: TrackingParams, evidence: dict, online: bo
 
 
 def _report(
-    captures: dict[str, Path], params: TrackingParams, per_keypoint: bool = False, online: bool = False, options: PipelineOptions = PipelineOptions()
+    captures: dict[str, Path],
+    params: TrackingParams,
+    per_keypoint: bool = False,
+    online: bool = False,
+    options: PipelineOptions = PipelineOptions(),
+    every: int = 1,
 ) -> int:
-    """Run, track and evaluate each capture; print the tables."""
+    """Run, track and evaluate each capture (every ``every``-th frame); print the tables."""
     rows, speed, per_kp, online_rows = [], [], {}, []
     for name, root in captures.items():
-        frames, kp, evidence, pipeline_ms, fps, cameras, _ = per_frame(root, options)
+        frames, kp, evidence, pipeline_ms, fps, cameras, _ = per_frame(root, options, every=every)
         if not rows:
             _warm_up(frames, kp, fps, params, evidence, online)
         gt = ground_truth_of(root, frames)

@@ -307,3 +307,23 @@ def test_a_run_of_heads_found_on_a_hand_is_not_followed_when_doubted(tracker, wo
     doubted = kp.copy()
     doubted[np.ix_(wrong, top, [3])] *= AMBIGUOUS_HEAD
     assert head_error(doubted) < worst and head_error(kp) > 0.2
+
+
+def test_smoothing_passes_slow_motion_at_a_low_frame_rate():
+    """At 10 fps a 6 Hz cut-off is past the Nyquist frequency: the penalty still passes motion at half the
+    cut-off (a kick's 3 Hz) as it does at 30 fps, rather than damping it; it is continuous in the rate."""
+    def response(hz, fps):
+        w = 2 * np.pi * hz / fps
+        return 1 / (1 + penalty_for_cutoff(6.0, fps) * (2 - 2 * np.cos(w)) ** 2)
+
+    assert response(3.0, 10.0) > 0.9 and abs(response(3.0, 10.0) - response(3.0, 30.0)) < 0.05
+    assert penalty_for_cutoff(6.0, 24.0 - 1e-9) == pytest.approx(penalty_for_cutoff(6.0, 24.0 + 1e-9), rel=1e-6)
+    rates = np.linspace(8.0, 120.0, 200)
+    assert np.all(np.diff([penalty_for_cutoff(6.0, r) for r in rates]) > 0)  # more smoothing the denser the samples
+
+
+def test_a_fast_kick_at_10_fps_is_not_cut_short():
+    truth = kicked(40, peak=20, width=3.0)[::3]  # 30 fps sampled at 10
+    result = track(list(range(0, 40, 3)), observed(truth, 0.01, seed=4), 30.0)
+    foot = np.linalg.norm(result.keypoints[:, INDEX["right_foot"], :3] - truth[:, INDEX["right_foot"]], axis=-1)
+    assert foot.max() < 0.08, foot.max().round(3)

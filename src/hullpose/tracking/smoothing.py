@@ -24,11 +24,21 @@ FEET_ON_ANKLES: dict[int, int] = {INDEX[f"{side}_foot"]: INDEX[f"{side}_ankle"] 
 
 
 def penalty_for_cutoff(cutoff_hz: float, fps: float) -> float:
-    """The Whittaker penalty whose response falls to one half at ``cutoff_hz`` for samples at ``fps``."""
+    """The Whittaker penalty whose response falls to one half at ``cutoff_hz`` for samples at ``fps``,
+    for a cut-off up to a quarter of the frame rate.
+
+    Beyond that the discrete second difference saturates towards the Nyquist frequency, and a penalty
+    that still put the half at the cut-off would damp motion well below it (at 10 fps a kick's foot
+    was cut short by up to 0.9 m). There the penalty falls as the continuous smoothing spline's does,
+    with the fourth power of the cut-off (continuous with the rule at a quarter of the rate), so what
+    moves slower than the cut-off still passes.
+    """
     if cutoff_hz <= 0 or fps <= 0:
         raise ValueError(f"cut-off and frame rate must be positive, got {cutoff_hz} Hz at {fps} fps")
-    w = 2 * np.pi * min(cutoff_hz / fps, 0.5)
-    return float(1.0 / (2 - 2 * np.cos(w)) ** 2)
+    w = 2 * np.pi * cutoff_hz / fps
+    if w <= np.pi / 2:
+        return float(1.0 / (2 - 2 * np.cos(w)) ** 2)
+    return float(0.25 * (np.pi / 2 / w) ** 4)
 
 
 def _second_difference_gram(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
