@@ -50,6 +50,8 @@ _APART = 0.05
 #: Distances from the medial axis are clipped at this share of the stature.
 _CLIP = 0.035
 _ALONG = np.linspace(0.0, 1.0, 8)[:, None, None]
+#: What :func:`_search_end` returns when the track's own limb already lies on the medial axis.
+ON_AXIS = "on axis"
 
 
 def middle_joint_circles(root: np.ndarray, ends: np.ndarray, upper: float, lower: float, n: int = _CIRCLE) -> tuple[np.ndarray, np.ndarray]:
@@ -128,8 +130,9 @@ def search_limb_ends(
     Candidates are the frame's medial points near where the end is expected: beside the end of the
     frame before (forward sweep) or after (backward sweep) when that one was trusted, found, or its
     tracked limb already lay on the medial axis, else the track's own end (which, where the evidence
-    went astray, drifts away with it: in a deep squat's bottom it drifted from the hand onto the knee). Each is scored by how close to the medial axis the best limb from the track's root
-    to it lies (:func:`_limb_offsets`, bones at the skeleton's ``lengths``), plus the same pull towards
+    went astray, drifts away with it: in a deep squat's bottom it drifted from the hand onto the
+    knee). Each is scored by how close to the medial axis the best limb from the track's root to it
+    lies (:func:`_limb_offsets`, bones at the skeleton's ``lengths``), plus the same pull towards
     where it was expected as :func:`fit_to_medial_axis`. The best replaces the end, and its limb's middle
     joint the elbow or knee, when it lies within ``tolerance`` x stature of the axis on average and closer
     than the track's own limb does. So a stretch the track bridged badly (or, at the start or end of a
@@ -169,10 +172,6 @@ def search_limb_ends(
     return out, moved
 
 
-#: What :func:`_search_end` returns when the track's own limb already lies on the medial axis.
-ON_AXIS = "on axis"
-
-
 def _other_bones(pose: np.ndarray, end: int) -> np.ndarray:
     """Points along the bones of a pose's limbs other than the one ending at keypoint ``end``, and along its trunk."""
     return np.concatenate([limb_samples(*pose[[a, b, c]], _ALONG[:, 0]) for a, b, c in LIMBS if c != end] + [limb_samples(*pose[_TRUNK_AXIS], _ALONG[:, 0])])
@@ -180,8 +179,8 @@ def _other_bones(pose: np.ndarray, end: int) -> np.ndarray:
 
 def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, stature: float, tolerance: float, others: np.ndarray):
     """(end, middle) of the limb from ``root`` whose end is the medial point near ``expected`` that best fits
-    (see :func:`search_limb_ends`), or None when none fits within ``tolerance`` x stature or better than
-    the limb ending at ``end``. A limb running along one of the track's other limbs or its trunk (``others``:
+    (see :func:`search_limb_ends`); :data:`ON_AXIS` when the limb ending at ``end`` already lies within
+    ``tolerance`` x stature of the axis, and None when no candidate fits within that or better than it. A limb running along one of the track's other limbs or its trunk (``others``:
     points on their bones), nearer on average than two limbs' thickness (:data:`_APART`), is not a
     candidate: two limbs cannot share one stretch of the medial axis (both hands held before the chest),
     nor can an arm fold through the torso."""
