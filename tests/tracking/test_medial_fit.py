@@ -127,6 +127,28 @@ def test_a_search_starts_from_the_frame_before_when_its_limb_lies_on_the_axis():
     assert np.linalg.norm(other[1, hand] - truth[1, hand]) > 0.15  # the other stretch's end is far
 
 
+def test_a_trusted_hand_that_jumped_away_from_the_frame_before_is_searched_for():
+    """The track trusts its hand in every frame, but after the first it jumped 40 cm off the arm, into
+    empty space: farther than a hand moves in a frame at 30 fps (END_SPEED). It is searched for from
+    the frame before and found on its arm; at 5 fps a jump that long is a hand's reach, and it stays."""
+    from hullpose.tracking.medial_fit import END_SPEED
+
+    truth = _raise_arms((30, 31, 32, 33))
+    lengths = sequence_lengths(truth)
+    stature = stature_of(lengths)
+    medial = [_bone_points(k) for k in truth]
+    hand = INDEX["left_hand"]
+    poses = truth.copy()
+    poses[1:, hand] += [0.35, 0.2, 0.0]
+    trusted = np.ones(poses.shape[:2], bool)
+    assert END_SPEED * stature / 30.0 < 0.4 < END_SPEED * stature / 5.0
+    found, moved = search_limb_ends(poses, trusted, medial, lengths, stature, rate=30.0)
+    assert not moved[0].any() and moved[1:, hand].all()
+    assert np.linalg.norm(found[:, hand] - truth[:, hand], axis=1).max() < 0.03
+    kept, none = search_limb_ends(poses, trusted, medial, lengths, stature, rate=5.0)
+    assert not none.any() and np.array_equal(kept, poses)
+
+
 def test_a_hand_is_not_moved_onto_an_axis_that_does_not_fit_its_arm():
     truth = _raise_arms((30,))
     lengths = sequence_lengths(truth)

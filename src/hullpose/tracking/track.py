@@ -169,7 +169,8 @@ def track(
     fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
     if medial is not None or hulls is not None:
         points, conf = _bridged(fit, points, conf, params.fitted_confidence)
-        points, conf = _with_hull_evidence(fit, points, conf, _placed(medial, at, grid.length), _placed(hulls, at, grid.length))
+        rate = (fps or DEFAULT_FPS) / grid.step
+        points, conf = _with_hull_evidence(fit, points, conf, _placed(medial, at, grid.length), _placed(hulls, at, grid.length), rate)
         fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
     return fit.tracked(frames, at, grid, relabelled)
 
@@ -200,10 +201,10 @@ def _placed(per_frame: Sequence | None, at: np.ndarray, length: int) -> list:
     return out
 
 
-def _with_hull_evidence(fit: "_Fit", points: np.ndarray, conf: np.ndarray, medial: list, hulls: list) -> tuple[np.ndarray, np.ndarray]:
+def _with_hull_evidence(fit: "_Fit", points: np.ndarray, conf: np.ndarray, medial: list, hulls: list, rate: float) -> tuple[np.ndarray, np.ndarray]:
     """The evidence refined on the hull (:func:`hull_evidence`) around the first track's poses."""
     poses = np.where(fit.posed[:, None, None], fit.keypoints[..., :3], np.nan)
-    evidence, new_conf, _ = hull_evidence(poses, fit.trusted, fit.lengths, points, conf, medial, hulls)
+    evidence, new_conf, _ = hull_evidence(poses, fit.trusted, fit.lengths, points, conf, medial, hulls, rate=rate)
     return evidence, new_conf
 
 
@@ -217,16 +218,17 @@ def hull_evidence(
     hulls: list,
     directions: tuple[int, ...] = (1, -1),
     fit_from: int = 0,
+    rate: float = DEFAULT_FPS,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The evidence (F, K, 3) ``points`` and (F, K) ``conf`` with a track's elbows and knees fitted to the
     medial axis in place of the per-frame ones, where the fit found them on it; where the track (``poses``
     (F, K, 3), NaN where it has none) did not trust a hand or an ankle, that limb's end searched for on the
     medial axis first (swept through the frames in ``directions``: 1 forward, -1 backward); and the elbows
     of arms still open placed inside the hull. ``fit_from``: the first frame whose middle joints are fitted
-    (the online tracker refines its newest frame only; the frame before it only anchors the search).
-    Returns the evidence, its confidences and (F, K) True where a limb's end was found by the search."""
+    (the online tracker refines its newest frame only; the frame before it only anchors the search);
+    ``rate``: the frames' rate, frames a second. Returns the evidence, its confidences and (F, K) True where a limb's end was found by the search."""
     stature = stature_of(lengths)
-    searched, found = search_limb_ends(poses, trusted, medial, lengths, stature, directions=directions)
+    searched, found = search_limb_ends(poses, trusted, medial, lengths, stature, directions=directions, rate=rate)
     fitted, moved = fit_to_medial_axis(searched, [m if f >= fit_from else None for f, m in enumerate(medial)], lengths, stature)
     new_conf = np.where(found, SEARCHED_CONFIDENCE, np.where(moved, np.maximum(conf, MEDIAL_CONFIDENCE), conf))
     evidence = np.where((moved | found)[..., None], fitted, points)
