@@ -127,7 +127,7 @@ def search_limb_ends(
     *,
     tolerance: float = 0.015,
     directions: tuple[int, ...] = (1, -1),
-    rate: float = 30.0,
+    rate: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Hands and ankles the track does not trust (``trusted`` (F, K) False) searched for on the medial axis.
 
@@ -141,12 +141,12 @@ def search_limb_ends(
     joint the elbow or knee, when it lies within ``tolerance`` x stature of the axis on average and closer
     than the track's own limb does. So a stretch the track bridged badly (or, at the start or end of a
     sequence, extrapolated) is followed on the hull from the frames where the limb was seen. ``directions``:
-    the sweeps, 1 forward and -1 backward (an online track has no frames after). A trusted end is
-    searched for too where it lies farther from the frame before's anchoring end than an end moves in a
-    frame (:data:`END_SPEED`, at ``rate`` frames a second): there the track followed evidence that went
-    astray (in a deep squat under a calibration error, the hand's track jumped 65 cm onto the knee in
-    one frame after the search had found the hand on its arm). Returns the poses and (F, K) True where
-    a keypoint moved.
+    the sweeps, 1 forward and -1 backward (an online track has no frames after). Given the frames'
+    ``rate`` (frames a second), a trusted end is searched for too where it lies farther from the frame
+    before's anchoring end than an end moves in a frame (:data:`END_SPEED`): there the track followed
+    evidence that went astray (in a deep squat under a calibration error, the hand's track jumped 65 cm
+    onto the knee in one frame after the search had found the hand on its arm). Returns the poses and
+    (F, K) True where a keypoint moved.
 
     A candidate farther than sqrt(clip / pull) from where the end is expected cannot win (its pull alone
     exceeds any clipped distance), so only those nearer are scored.
@@ -154,7 +154,7 @@ def search_limb_ends(
     out = np.array(poses, float)
     moved = np.zeros(out.shape[:2], bool)
     usable = [f for f, pts in enumerate(medial) if pts is not None and len(pts) >= 2 and np.all(np.isfinite(out[f]))]
-    max_step = END_SPEED * stature / rate
+    max_step = np.inf if rate is None else END_SPEED * stature / rate
     for r, m, e in LIMBS:
         upper, lower = lengths[JOINT_INDEX[KEYPOINT_NAMES[m]]], lengths[JOINT_INDEX[KEYPOINT_NAMES[e]]]
         failed_unanchored: set[int] = set()  # searched from the track's own end: the same search either way

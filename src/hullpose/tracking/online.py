@@ -102,7 +102,7 @@ class OnlineTracker:
         if online.lag_s >= params.lost_after_s:
             raise ValueError(f"the lag ({online.lag_s} s) must be shorter than the time a track counts as lost after ({params.lost_after_s} s)")
         rate = (fps or DEFAULT_FPS) / step
-        self.params, self.online, self.step, self._rate = params, online, step, rate
+        self.params, self.online, self.step = params, online, step
         self._lam = penalty_for_cutoff(params.cutoff_hz, rate)
         self._window = max(3, int(round(online.window_s * rate)))
         self._lag = min(int(round(online.lag_s * rate)), self._window - 1)
@@ -310,7 +310,7 @@ class OnlineTracker:
         medial = [prev.medial if prev else None, newest.medial]
         points, conf, found = hull_evidence(
             poses, anchors, self._lengths, np.stack([np.zeros((18, 3)), newest.points]), np.stack([np.zeros(18), newest.conf]),
-            medial, [None, hull], directions=(1,), fit_from=1, rate=self._rate,
+            medial, [None, hull], directions=(1,), fit_from=1,
         )  # fmt: skip
         newest.points, newest.conf, newest.anchor = points[1], conf[1], found[1]
         newest.pose = pose

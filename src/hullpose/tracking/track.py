@@ -218,7 +218,7 @@ def hull_evidence(
     hulls: list,
     directions: tuple[int, ...] = (1, -1),
     fit_from: int = 0,
-    rate: float = DEFAULT_FPS,
+    rate: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The evidence (F, K, 3) ``points`` and (F, K) ``conf`` with a track's elbows and knees fitted to the
     medial axis in place of the per-frame ones, where the fit found them on it; where the track (``poses``
@@ -226,7 +226,9 @@ def hull_evidence(
     medial axis first (swept through the frames in ``directions``: 1 forward, -1 backward); and the elbows
     of arms still open placed inside the hull. ``fit_from``: the first frame whose middle joints are fitted
     (the online tracker refines its newest frame only; the frame before it only anchors the search);
-    ``rate``: the frames' rate, frames a second. Returns the evidence, its confidences and (F, K) True where a limb's end was found by the search."""
+    ``rate``: the frames' rate, frames a second, when a trusted end that jumped is searched for too
+    (offline; online the newest frame's trust comes from the frames before it alone, and searching
+    those too made run_4cam's online track worse, 40.3 -> 42.5 mm). Returns the evidence, its confidences and (F, K) True where a limb's end was found by the search."""
     stature = stature_of(lengths)
     searched, found = search_limb_ends(poses, trusted, medial, lengths, stature, directions=directions, rate=rate)
     fitted, moved = fit_to_medial_axis(searched, [m if f >= fit_from else None for f, m in enumerate(medial)], lengths, stature)
