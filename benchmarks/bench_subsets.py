@@ -51,7 +51,7 @@ def ring_order(centres: np.ndarray, up: np.ndarray) -> np.ndarray:
     offset -= np.outer(offset @ up, up)
     across = offset[0] / np.linalg.norm(offset[0])
     azimuth = np.arctan2(offset @ np.cross(up, across), offset @ across)
-    return np.argsort((azimuth - azimuth[0]) % (2 * np.pi), kind="stable")
+    return np.argsort((azimuth - azimuth[0]) % (2 * np.pi), kind="stable")  # the first's is 0 up to rounding: keep it first
 
 
 def run_rig(root: Path, places: tuple[int, ...]) -> tuple[str, Evaluation, Evaluation]:

@@ -164,7 +164,7 @@ def search_limb_ends(
             for f in usable[::step]:
                 prev = f - step
                 anchored = prev in seen and (trusted[prev, e] or moved[prev, e] or prev in on_axis)
-                jumped = anchored and np.linalg.norm(out[f, e] - out[prev, e]) > max_step
+                jumped = trusted[f, e] and anchored and np.linalg.norm(out[f, e] - out[prev, e]) > max_step
                 if (trusted[f, e] and not jumped) or moved[f, e] or f in on_axis:
                     continue
                 if not anchored and f in failed_unanchored:
@@ -190,10 +190,11 @@ def _other_bones(pose: np.ndarray, end: int) -> np.ndarray:
 def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, stature: float, tolerance: float, others: np.ndarray):
     """(end, middle) of the limb from ``root`` whose end is the medial point near ``expected`` that best fits
     (see :func:`search_limb_ends`); :data:`ON_AXIS` when the limb ending at ``end`` already lies within
-    ``tolerance`` x stature of the axis, and None when no candidate fits within that or better than it. A limb running along one of the track's other limbs or its trunk (``others``:
-    points on their bones), nearer on average than two limbs' thickness (:data:`_APART`), is not a
-    candidate: two limbs cannot share one stretch of the medial axis (both hands held before the chest),
-    nor can an arm fold through the torso."""
+    ``tolerance`` x stature of the axis, and None when no candidate fits within that or better than it.
+    A limb running along one of the track's other limbs or its trunk (``others``: points on their
+    bones), nearer on average than two limbs' thickness (:data:`_APART`), is not a candidate: two limbs
+    cannot share one stretch of the medial axis (both hands held before the chest), nor can an arm fold
+    through the torso."""
     clip, pull = _CLIP * stature, 1.0 / stature
     own, _ = _limb_offsets(tree, root, end[None], upper, lower, clip, _SEARCH_CIRCLE)
     if own[0] <= tolerance * stature:  # the track's limb already lies on the axis

@@ -166,12 +166,12 @@ def track(
     if int((conf > 0).any(axis=1).sum()) < MIN_FRAMES:
         raise TrackingError(f"fewer than {MIN_FRAMES} frames with keypoints: nothing to track")
     relabelled = _relabel(points, conf, grid, params)
-    fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
+    fps = fps or DEFAULT_FPS
+    fit = _fit(points, conf, grid, fps, params)
     if medial is not None or hulls is not None:
         points, conf = _bridged(fit, points, conf, params.fitted_confidence)
-        rate = (fps or DEFAULT_FPS) / grid.step
-        points, conf = _with_hull_evidence(fit, points, conf, _placed(medial, at, grid.length), _placed(hulls, at, grid.length), rate)
-        fit = _fit(points, conf, grid, fps or DEFAULT_FPS, params)
+        points, conf = _with_hull_evidence(fit, points, conf, _placed(medial, at, grid.length), _placed(hulls, at, grid.length), fps / grid.step)
+        fit = _fit(points, conf, grid, fps, params)
     return fit.tracked(frames, at, grid, relabelled)
 
 
