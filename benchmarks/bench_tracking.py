@@ -6,7 +6,7 @@ capture, per frame against tracked: MPJPE, PCK@50, presence, left/right swaps, f
 acceleration error and the spread of the limb bones' lengths; then the time tracking takes per frame
 against the per-frame pipeline's. Prints markdown tables.
 
-    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online] [--notch-percentile 98] [--max-relative-radius 0.02]
+    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online] [--definitions] [--notch-percentile 98] [--max-relative-radius 0.02]
     python benchmarks/bench_tracking.py --synthetic [--frames 40] [--online]
     python benchmarks/bench_tracking.py --every 3   # every 3rd frame: the captures at a third of their frame rate
 
@@ -14,7 +14,9 @@ against the per-frame pipeline's. Prints markdown tables.
 every built-in motion, a full turn among them, on rings of 12, 8, 6 and 4 cameras (480x360 px masks).
 ``--per-keypoint`` also prints each keypoint's tracked error per capture; ``--online`` also tracks each
 capture online (``hullpose run --online``: each frame from the frames before it, at the default lag and
-with none) and prints what that costs against the offline track.
+with none) and prints what that costs against the offline track. ``--definitions`` also prints each
+capture's tracked error once the constant offsets (in the person's own axes) that the other captures
+share are taken away: what is left is not a difference of keypoint definition.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import numpy as np
 from hullpose import synthetic
 from hullpose.cli import known_fps
 from hullpose.hull.silhouettes import RaggedParams
-from hullpose.evaluation import GROUND_TRUTH, Evaluation, evaluate_arrays, ground_truth_of, per_keypoint_table
+from hullpose.evaluation import GROUND_TRUTH, Evaluation, evaluate_arrays, ground_truth_of, per_keypoint_table, symmetric_offsets, without_offsets
 from hullpose.io.capture import open_capture
 from hullpose.pipeline import PipelineOptions, Reconstructor
 from hullpose.tracking import TrackingParams, track
@@ -91,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--notch-percentile", type=float, default=RaggedParams.notch_percentile, help="ragged masks' closing radius percentile")
     ap.add_argument("--max-relative-radius", type=float, default=RaggedParams.max_relative_radius, help="ragged masks' largest closing radius, a share of their size")
     ap.add_argument("--every", type=int, default=1, metavar="N", help="every N-th frame only: the capture at 1/N of its frame rate")
+    ap.add_argument("--definitions", action="store_true", help="also the tracked error left once the constant offsets the other captures share are taken away")
     args = ap.parse_args(argv)
     options = PipelineOptions(ragged=RaggedParams(notch_percentile=args.notch_percentile, max_relative_radius=args.max_relative_radius))
     if not args.synthetic and not SHARED.is_dir():
@@ -105,9 +108,9 @@ def main(argv: list[str] | None = None) -> int:
                     root = Path(tmp) / f"{motion}_{cameras}"
                     synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=cameras, size=(480, 360), rgb=False)
                     captures[f"{motion}, {cameras}"] = root
-            return _report(captures, params, args.per_keypoint, args.online, options, args.every)
+            return _report(captures, params, args.per_keypoint, args.online, options, args.every, args.definitions)
     names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / GROUND_TRUTH).is_file())
-    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options, args.every)
+    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options, args.every, args.definitions)
 
 
 #: The online runs of ``--online``: (label, lag in seconds).
@@ -144,9 +147,10 @@ def _report(
     online: bool = False,
     options: PipelineOptions = PipelineOptions(),
     every: int = 1,
+    definitions: bool = False,
 ) -> int:
     """Run, track and evaluate each capture (every ``every``-th frame); print the tables."""
-    rows, speed, per_kp, online_rows = [], [], {}, []
+    rows, speed, per_kp, online_rows, kept = [], [], {}, [], {}
     for name, root in captures.items():
         frames, kp, evidence, pipeline_ms, fps, cameras, _ = per_frame(root, options, every=every)
         if not rows:
@@ -159,6 +163,7 @@ def _report(
         tracked_ev = evaluate_arrays(tracked.keypoints, gt, frames=frames)
         rows.append(_row("", "**tracked**", tracked_ev))
         per_kp[name] = tracked_ev.per_keypoint_mm
+        kept[name] = (tracked.keypoints, gt, frames, tracked_ev)
         if online:
             online_rows.append(_online_row(name, tracked_ev, frames, kp, fps, params, evidence, gt, pipeline_ms))
         speed.append(f"| {name} | {len(frames)} | {pipeline_ms:.1f} | {track_ms:.2f} | {100 * track_ms / pipeline_ms:.1f} |")
@@ -178,7 +183,30 @@ def _report(
     if per_keypoint:
         print("\nPer-keypoint error of the tracked keypoints, mm\n")
         print(per_keypoint_table(per_kp))
+    if definitions and len(kept) > 1:
+        print("\nLess the constant offsets the other captures share\n")
+        print(_definitions_table(kept))
     return 0
+
+
+def _definitions_table(kept: dict[str, tuple]) -> str:
+    """Per capture, the tracked MPJPE, and what is left of it once each keypoint's constant offset in
+    the person's own axes (forward, outward, up; left and right pooled), the median over the *other*
+    captures, is taken away: the error that is not a difference of definition between hullpose's
+    keypoints and the ground truth's (an offset measured on the capture itself would also take away
+    its own errors)."""
+    pooled = {name: symmetric_offsets(ev.per_keypoint_offset_mm) for name, (_, _, _, ev) in kept.items()}
+    lines = ["| capture | tracked MPJPE mm | less the other captures' constant offsets, mm | head / feet / hips / ankles less them, mm |", "|---|---|---|---|"]
+    for name, (kp, gt, frames, ev) in kept.items():
+        others = {k: np.median([pooled[o][k] for o in pooled if o != name], axis=0) for k in pooled[name]}
+        rest = evaluate_arrays(without_offsets(kp, gt, others), gt, frames=frames)
+        parts = " / ".join(f"{np.mean([rest.per_keypoint_mm[k] for k in group]):.0f}" for group in DEFINITION_GROUPS)
+        lines.append(f"| {name} | {ev.mpjpe_mm:.1f} | {rest.mpjpe_mm:.1f} | {parts} |")
+    return "\n".join(lines)
+
+
+#: Keypoints whose definitions differ most from the ground truth's, reported by ``--definitions``.
+DEFINITION_GROUPS = (("head",), ("left_foot", "right_foot"), ("left_hip", "right_hip"), ("left_ankle", "right_ankle"))
 
 
 if __name__ == "__main__":

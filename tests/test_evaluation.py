@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hullpose.errors import HullposeError
-from hullpose.evaluation import GROUND_TRUTH, evaluate_arrays, evaluate_files, ground_truth_of
+from hullpose.evaluation import GROUND_TRUTH, evaluate_arrays, evaluate_files, ground_truth_of, symmetric_offsets, without_offsets
 from hullpose.io.keypoints import INDEX, KEYPOINT_NAMES, MIRROR, read_keypoints, write_keypoints
 
 
@@ -102,6 +102,33 @@ def test_offsets_are_given_in_the_persons_own_axes():
     np.testing.assert_allclose(yup.per_keypoint_offset_mm["head"], (40, 0, 0), atol=1e-6)
     np.testing.assert_allclose(yup.per_keypoint_offset_mm["right_foot"], (0, -20, 10), atol=1e-6)
     assert "mean offset mm:" in ev.table() and "forward" in ev.table()
+
+
+def test_constant_offsets_pooled_by_side_and_taken_away_leave_only_the_rest():
+    """Hips set 20 mm too close together (outward -20 on both sides), a head 40 mm behind, and noise:
+    pooled by side the offsets are the same on both hips, and taken away they leave the noise alone,
+    whichever way the person faces."""
+    rng = np.random.default_rng(3)
+    for heading in (0.0, 130.0):
+        c, s = np.cos(np.radians(heading)), np.sin(np.radians(heading))
+        facing, left = np.array([c, s, 0.0]), np.array([-s, c, 0.0])
+        gt = _gt(40)
+        gt[:, INDEX["left_hip"]] = gt[:, INDEX["pelvis"]] + 0.1 * left
+        gt[:, INDEX["right_hip"]] = gt[:, INDEX["pelvis"]] - 0.1 * left
+        noise = rng.normal(scale=0.005, size=gt.shape)
+        pred = np.concatenate([gt + noise, np.ones((40, 18, 1))], axis=-1)
+        pred[:, INDEX["left_hip"], :3] -= 0.020 * left
+        pred[:, INDEX["right_hip"], :3] += 0.024 * left
+        pred[:, INDEX["head"], :3] -= 0.040 * facing
+        pooled = symmetric_offsets(evaluate_arrays(pred, gt).per_keypoint_offset_mm)
+        np.testing.assert_allclose(pooled["left_hip"], pooled["right_hip"])
+        np.testing.assert_allclose(pooled["left_hip"][1], -22, atol=2)
+        np.testing.assert_allclose(pooled["head"][0], -40, atol=2)
+        rest = evaluate_arrays(without_offsets(pred, gt, pooled), gt)
+        noise_only = evaluate_arrays(np.concatenate([gt + noise, np.ones((40, 18, 1))], axis=-1), gt)
+        assert rest.per_keypoint_mm["head"] == pytest.approx(noise_only.per_keypoint_mm["head"], abs=1.0)
+        assert rest.per_keypoint_mm["left_hip"] < noise_only.per_keypoint_mm["left_hip"] + 3  # 2 mm of each hip's offset is not shared
+        assert evaluate_arrays(pred, gt).per_keypoint_mm["head"] > 35
 
 
 def test_sequence_metrics_have_known_answers():

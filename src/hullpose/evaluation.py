@@ -128,6 +128,37 @@ def _offsets_in_person_axes(pred: np.ndarray, gt: np.ndarray, valid: np.ndarray,
     return out
 
 
+def symmetric_offsets(offsets_mm: dict[str, tuple[float, float, float]]) -> dict[str, np.ndarray]:
+    """Per keypoint, (forward, outward, up) offsets (mm) with each left keypoint's pooled with its right
+    one's: outward is to the person's left for a left keypoint and to their right for a right one, so a
+    pair set too close together has the same (negative) outward offset on both sides. Centre keypoints
+    (head, neck, chest, pelvis) keep theirs, outward being to their left."""
+    out = {}
+    for name in KEYPOINT_NAMES:
+        pair = [name, KEYPOINT_NAMES[MIRROR[INDEX[name]]]]
+        parts = np.array([offsets_mm[n] for n in pair], float) * [[1, _outward(n), 1] for n in pair]
+        out[name] = np.nanmean(parts, axis=0)
+    return out
+
+
+def _outward(name: str) -> float:
+    """+1 for keypoints whose outward direction is the person's left (left and centre ones), -1 for right ones."""
+    return -1.0 if name.startswith("right_") else 1.0
+
+
+def without_offsets(pred: np.ndarray, gt: np.ndarray, outward_mm: dict[str, np.ndarray], *, to_mm: float = 1000.0, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+    """(F, 18, 4) predictions with a constant offset per keypoint taken away: ``outward_mm`` gives it as
+    (forward, outward, up) in the person's axes of the (F, 18, 3) ground truth (:func:`person_axes`,
+    :func:`symmetric_offsets`), in mm. What is left of the error is not a difference of definition."""
+    forward, left = person_axes(np.asarray(gt, float)[..., :3], up)
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    out = np.array(pred, float, copy=True)
+    for j, name in enumerate(KEYPOINT_NAMES):
+        fwd, outward, rise = np.asarray(outward_mm[name], float) / to_mm
+        out[:, j, :3] -= fwd * forward + outward * _outward(name) * left + rise * up
+    return out
+
+
 def per_keypoint_table(per_capture: dict[str, dict[str, float]]) -> str:
     """A markdown table of per-keypoint errors (mm, whole millimetres): a row per keypoint, a column per
     capture of ``per_capture`` (each an :attr:`Evaluation.per_keypoint_mm`)."""
