@@ -196,17 +196,24 @@ def _definitions_table(kept: dict[str, tuple]) -> str:
     keypoints and the ground truth's (an offset measured on the capture itself would also take away
     its own errors)."""
     pooled = {name: symmetric_offsets(ev.per_keypoint_offset_mm) for name, (_, _, _, ev) in kept.items()}
-    lines = ["| capture | tracked MPJPE mm | less the other captures' constant offsets, mm | head / feet / hips / ankles less them, mm |", "|---|---|---|---|"]
+    lines = [
+        "| capture | tracked MPJPE mm | less the other captures' constant offsets, mm | less the head's and feet's only, mm | head / feet / hips / ankles less them, mm |",
+        "|---|---|---|---|---|",
+    ]
     for name, (kp, gt, frames, ev) in kept.items():
         others = {k: np.median([pooled[o][k] for o in pooled if o != name], axis=0) for k in pooled[name]}
         rest = evaluate_arrays(without_offsets(kp, gt, others), gt, frames=frames)
+        centres = {k: v if k in PART_CENTRES else np.zeros(3) for k, v in others.items()}
+        centres_only = evaluate_arrays(without_offsets(kp, gt, centres), gt, frames=frames)
         parts = " / ".join(f"{np.mean([rest.per_keypoint_mm[k] for k in group]):.0f}" for group in DEFINITION_GROUPS)
-        lines.append(f"| {name} | {ev.mpjpe_mm:.1f} | {rest.mpjpe_mm:.1f} | {parts} |")
+        lines.append(f"| {name} | {ev.mpjpe_mm:.1f} | {rest.mpjpe_mm:.1f} | {centres_only.mpjpe_mm:.1f} | {parts} |")
     return "\n".join(lines)
 
 
 #: Keypoints whose definitions differ most from the ground truth's, reported by ``--definitions``.
 DEFINITION_GROUPS = (("head",), ("left_foot", "right_foot"), ("left_hip", "right_hip"), ("left_ankle", "right_ankle"))
+#: The body-part centres (not joints) whose reference places them as centroids of its mesh's vertices.
+PART_CENTRES = ("head", "left_foot", "right_foot")
 
 
 if __name__ == "__main__":
