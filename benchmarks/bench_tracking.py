@@ -194,7 +194,7 @@ def _definitions_table(kept: dict[str, tuple]) -> str:
     the person's own axes (forward, outward, up; left and right pooled), the median over the *other*
     captures, is taken away: the error that is not a difference of definition between hullpose's
     keypoints and the ground truth's (an offset measured on the capture itself would also take away
-    its own errors)."""
+    its own errors); and with only the head's and feet's taken away (:data:`PART_CENTRES`)."""
     pooled = {name: symmetric_offsets(ev.per_keypoint_offset_mm) for name, (_, _, _, ev) in kept.items()}
     lines = [
         "| capture | tracked MPJPE mm | less the other captures' constant offsets, mm | less the head's and feet's only, mm | head / feet / hips / ankles less them, mm |",
@@ -212,7 +212,7 @@ def _definitions_table(kept: dict[str, tuple]) -> str:
 
 #: Keypoints whose definitions differ most from the ground truth's, reported by ``--definitions``.
 DEFINITION_GROUPS = (("head",), ("left_foot", "right_foot"), ("left_hip", "right_hip"), ("left_ankle", "right_ankle"))
-#: The body-part centres (not joints) whose reference places them as centroids of its mesh's vertices.
+#: The body-part centres (not joints), which the reference's behave as centroids of its mesh's vertices.
 PART_CENTRES = ("head", "left_foot", "right_foot")
 
 

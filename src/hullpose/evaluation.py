@@ -132,12 +132,14 @@ def symmetric_offsets(offsets_mm: dict[str, tuple[float, float, float]]) -> dict
     """Per keypoint, (forward, outward, up) offsets (mm) with each left keypoint's pooled with its right
     one's: outward is to the person's left for a left keypoint and to their right for a right one, so a
     pair set too close together has the same (negative) outward offset on both sides. Centre keypoints
-    (head, neck, chest, pelvis) keep theirs, outward being to their left."""
+    (head, neck, chest, pelvis) keep theirs, outward being to their left. A side never found (NaN) is
+    left out of the pair."""
     out = {}
     for name in KEYPOINT_NAMES:
         pair = [name, KEYPOINT_NAMES[MIRROR[INDEX[name]]]]
         parts = np.array([offsets_mm[n] for n in pair], float) * [[1, _outward(n), 1] for n in pair]
-        out[name] = np.nanmean(parts, axis=0)
+        seen = parts[np.isfinite(parts).all(axis=1)]
+        out[name] = seen.mean(axis=0) if len(seen) else np.full(3, np.nan)
     return out
 
 
