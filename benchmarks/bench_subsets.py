@@ -56,7 +56,9 @@ def ring_order(centres: np.ndarray, up: np.ndarray) -> np.ndarray:
 
 def run_rig(root: Path, places: tuple[int, ...]) -> tuple[str, Evaluation, Evaluation]:
     """The cameras kept (names, heights) and the per-frame and tracked evaluations of one rig."""
-    cameras = open_capture(root).cameras
+    capture = open_capture(root)
+    cameras = capture.cameras
+    capture.close()  # only its calibration is needed here: per_frame opens it again without the cameras left out
     centres = np.array([c.center for c in cameras])
     if len(cameras) != 8:
         raise ValueError(f"{root.name} has {len(cameras)} cameras; the rigs are places of an 8-camera ring")
