@@ -189,6 +189,12 @@ def _report(
     return 0
 
 
+#: Keypoints whose definitions differ most from the ground truth's, reported by ``--definitions``.
+DEFINITION_GROUPS = (("head",), ("left_foot", "right_foot"), ("left_hip", "right_hip"), ("left_ankle", "right_ankle"))
+#: The body-part centres (not joints), which the reference's behave as centroids of its mesh's vertices.
+PART_CENTRES = ("head", "left_foot", "right_foot")
+
+
 def _definitions_table(kept: dict[str, tuple]) -> str:
     """Per capture, the tracked MPJPE, and what is left of it once each keypoint's constant offset in
     the person's own axes (forward, outward, up; left and right pooled), the median over the *other*
@@ -208,12 +214,6 @@ def _definitions_table(kept: dict[str, tuple]) -> str:
         parts = " / ".join(f"{np.mean([rest.per_keypoint_mm[k] for k in group]):.0f}" for group in DEFINITION_GROUPS)
         lines.append(f"| {name} | {ev.mpjpe_mm:.1f} | {rest.mpjpe_mm:.1f} | {centres_only.mpjpe_mm:.1f} | {parts} |")
     return "\n".join(lines)
-
-
-#: Keypoints whose definitions differ most from the ground truth's, reported by ``--definitions``.
-DEFINITION_GROUPS = (("head",), ("left_foot", "right_foot"), ("left_hip", "right_hip"), ("left_ankle", "right_ankle"))
-#: The body-part centres (not joints), which the reference's behave as centroids of its mesh's vertices.
-PART_CENTRES = ("head", "left_foot", "right_foot")
 
 
 if __name__ == "__main__":

@@ -228,7 +228,8 @@ def hull_evidence(
     (the online tracker refines its newest frame only; the frame before it only anchors the search);
     ``rate``: the frames' rate, frames a second, when a trusted end that jumped is searched for too
     (offline; online the newest frame's trust comes from the frames before it alone, and searching
-    those too made run_4cam's online track worse, 40.3 -> 42.5 mm). Returns the evidence, its confidences and (F, K) True where a limb's end was found by the search."""
+    those too made run_4cam's online track worse, 40.3 -> 42.5 mm). Returns the evidence, its
+    confidences and (F, K) True where a limb's end was found by the search."""
     stature = stature_of(lengths)
     searched, found = search_limb_ends(poses, trusted, medial, lengths, stature, directions=directions, rate=rate)
     fitted, moved = fit_to_medial_axis(searched, [m if f >= fit_from else None for f, m in enumerate(medial)], lengths, stature)
