@@ -122,7 +122,9 @@ def test_a_frame_without_evidence_is_predicted_and_flagged():
     states = dict(zip(result.motion.frames.tolist(), result.motion.states))
     assert [states[f] for f in (19, 20, 21, 22)] == ["tracked", "filled", "filled", "tracked"]
     assert np.all(result.keypoints[20:22, :, 3] == TrackingParams().fitted_confidence)
-    assert errors(result.keypoints[20:22], truth[20:22]).max() < 0.06
+    predicted = errors(result.keypoints[20:22], truth[20:22])
+    held = errors(np.repeat(result.keypoints[19:20], 2, axis=0), truth[20:22])
+    assert predicted.max() < 0.08 and predicted.mean() < held.mean()  # the motion carried on, not the last pose held
 
 
 def test_a_long_gap_starts_afresh_and_gives_what_the_lag_held_back():

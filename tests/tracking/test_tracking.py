@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hullpose.body.kinematics import BONE_JOINTS, JOINT_NAMES, bone_lengths_of
+from hullpose.body.kinematics import BONE_JOINTS, JOINT_NAMES, Skeleton, bone_lengths_of, forward_kinematics, inverse_kinematics, joint_keypoints
 from hullpose.io.keypoints import INDEX, MIRROR
 from hullpose.tracking import TrackingError, TrackingParams, track
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths
@@ -240,6 +240,23 @@ def test_holding_to_lengths_moves_the_weak_end():
     moved_hand = np.linalg.norm(held[:, hand] - pose[:, hand], axis=1)
     moved_elbow = np.linalg.norm(held[:, elbow] - pose[:, elbow], axis=1)
     assert np.all(moved_elbow > 3 * moved_hand)
+
+
+def test_held_girdles_keep_their_middles_so_inverse_kinematics_leaves_the_limbs_where_they_were_held():
+    truth = walk(5)
+    lengths = sequence_lengths(truth)
+    pose = truth.copy()
+    pose[:, INDEX["pelvis"]] += [0.0, -0.02, 0.0]  # the pelvis 2 cm in front of the hips' line
+    pose[:, INDEX["chest"]] += [0.0, 0.015, 0.01]  # the chest off the shoulders' line
+    weights = np.ones(pose.shape[:2])
+    weights[:, [INDEX["pelvis"], INDEX["chest"]]] = 0.2
+    held = hold_to_lengths(pose, weights, lengths)
+    for left, right, middle in (("left_hip", "right_hip", "pelvis"), ("left_shoulder", "right_shoulder", "chest")):
+        np.testing.assert_allclose(held[:, INDEX[middle]], (held[:, INDEX[left]] + held[:, INDEX[right]]) / 2, atol=1e-6)
+    again = joint_keypoints(forward_kinematics(Skeleton(lengths), *inverse_kinematics(held))[0])
+    np.testing.assert_allclose(again, held, atol=5e-4)  # a hand or an ankle is not carried off by a girdle
+    ends = [INDEX[n] for n in ("left_hand", "right_hand", "left_ankle", "right_ankle")]
+    assert np.abs(held[:, ends] - truth[:, ends]).max() < 0.006  # the weak middles gave way, not the limbs' ends
 
 
 def test_a_bone_of_the_wrong_length_makes_both_its_ends_suspect_but_not_the_trunk_or_a_limb_root():

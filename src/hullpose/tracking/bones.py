@@ -2,9 +2,10 @@
 
 The person's bones are measured once, robustly, from the frames where both ends of a bone were found: the
 median over frames, pooled over the left and right bone (one body, the same bones on both sides). Poses are
-then projected onto those lengths by iterated distance constraints (position-based projection), each
-keypoint moving in inverse proportion to how much its evidence is trusted, so a well-found hand keeps its
-place and the elbow before it gives way; inverse kinematics then turns the pose into joint rotations.
+then projected onto those lengths by iterated distance constraints (position-based projection), with the
+pelvis and chest held at the middles of the hips and shoulders, each keypoint moving in inverse proportion
+to how much its evidence is trusted, so a well-found hand keeps its place and the elbow before it gives
+way; inverse kinematics then turns the pose into joint rotations, which reproduce it.
 
 Axis legend: F frames, K = 18 keypoints, J = 20 joints.
 """
@@ -92,31 +93,39 @@ def length_outliers(points: np.ndarray, lengths: np.ndarray, tolerance: float) -
 
 
 def _constraints(lengths: np.ndarray) -> list[tuple[int, int, float]]:
-    """(keypoint a, keypoint b, distance) pairs that hold a pose to the skeleton: every bone, and across the
-    hips and the shoulders (which with the two half-widths put the pelvis and chest at their midpoints)."""
-    out = [(bone_start(j), KEYPOINT_OF_JOINT[j], float(lengths[j])) for j in BONE_JOINTS]
-    out.append((INDEX["left_hip"], INDEX["right_hip"], 2 * float(lengths[JOINT_INDEX["left_hip"]])))
-    out.append((INDEX["left_shoulder"], INDEX["right_shoulder"], 2 * float(lengths[JOINT_INDEX["left_shoulder"]])))
-    return out
+    """(keypoint a, keypoint b, distance) pairs that hold a pose to the skeleton: every bone."""
+    return [(bone_start(j), KEYPOINT_OF_JOINT[j], float(lengths[j])) for j in BONE_JOINTS]
+
+
+#: (left, right, middle) keypoints of the two girdles: the pelvis is the hips' midpoint and the chest the
+#: shoulders', as the skeleton's rigid hip and shoulder lines put them. A distance across the hips would
+#: say the same, but near a straight line it barely changes when the middle leaves it (5 mm off the line
+#: changes it by 0.1 mm), so it held poorly: inverse kinematics then straightened the line and carried
+#: every limb with it, the well-found hands and ankles too (kick's limbs 5-6 mm on average).
+_MIDPOINTS = tuple(
+    (INDEX[f"left_{part}"], INDEX[f"right_{part}"], INDEX[middle]) for part, middle in (("hip", "pelvis"), ("shoulder", "chest"))
+)
 
 
 def hold_to_lengths(points: np.ndarray, weights: np.ndarray, lengths: np.ndarray, iterations: int = 40) -> np.ndarray:
     """(F, K, 3) poses moved onto the skeleton's bone lengths, least where the evidence is trusted most.
 
-    Gauss-Seidel sweeps over the distance constraints: each moves a bone's two ends along the bone, split in
-    inverse proportion to their ``weights`` (F, K; floored so every keypoint can move).
+    Gauss-Seidel sweeps over the distance constraints and the girdles' midpoints (:data:`_MIDPOINTS`):
+    each moves the keypoints it holds in inverse proportion to their ``weights`` (F, K; floored so every
+    keypoint can move).
     """
     pairs = _constraints(lengths)
     a = np.array([p[0] for p in pairs], np.int64)
     b = np.array([p[1] for p in pairs], np.int64)
     dist = np.array([p[2] for p in pairs], float)
+    mid = np.array(_MIDPOINTS, np.int64)
     inv = 1.0 / np.maximum(np.asarray(weights, float), 1e-3)
-    return _hold_kernel(np.array(points, float), np.ascontiguousarray(inv), a, b, dist, iterations)
+    return _hold_kernel(np.array(points, float), np.ascontiguousarray(inv), a, b, dist, mid, iterations)
 
 
 # numba: one frame at a time (online tracking) the numpy version spent ~16 ms in per-constraint overhead.
 @njit(cache=True)
-def _hold_kernel(x, inv, a, b, dist, iterations):  # pragma: no cover - numba
+def _hold_kernel(x, inv, a, b, dist, mid, iterations):  # pragma: no cover - numba
     """:func:`hold_to_lengths` in place on ``x`` (F, K, 3): frames are independent, constraints in order."""
     for f in range(x.shape[0]):
         for _ in range(iterations):
@@ -132,4 +141,14 @@ def _hold_kernel(x, inv, a, b, dist, iterations):  # pragma: no cover - numba
                 x[f, j, 0] -= (1 - share) * k * d0
                 x[f, j, 1] -= (1 - share) * k * d1
                 x[f, j, 2] -= (1 - share) * k * d2
+            for c in range(mid.shape[0]):
+                # left + right - 2 middle = 0, by the weighted least-squares move: left and right by
+                # -inv * lam each, the middle by +2 inv * lam
+                l, r, m = mid[c, 0], mid[c, 1], mid[c, 2]
+                total = inv[f, l] + inv[f, r] + 4.0 * inv[f, m]
+                for e in range(3):
+                    lam = (x[f, l, e] + x[f, r, e] - 2.0 * x[f, m, e]) / total
+                    x[f, l, e] -= inv[f, l] * lam
+                    x[f, r, e] -= inv[f, r] * lam
+                    x[f, m, e] += 2.0 * inv[f, m] * lam
     return x
