@@ -127,6 +127,35 @@ def test_a_search_starts_from_the_frame_before_when_its_limb_lies_on_the_axis():
     assert np.linalg.norm(other[1, hand] - truth[1, hand]) > 0.15  # the other stretch's end is far
 
 
+def test_a_hand_whose_arm_lies_along_the_trunk_is_searched_for_from_the_frame_before():
+    """In the first frame the track's hand is trusted, on its arm; in the second it drifted onto the
+    trunk, its arm folded from the shoulder through the torso along the trunk's own medial axis. That
+    limb lies on the axis, but on the trunk's, so it does not keep the hand there (as in a deep squat
+    under calibration error, where a hand kept on the shank for a frame anchored the frames after): the
+    hand is searched for from the frame before and found on its arm."""
+    truth = np.array([pose_keypoints(motion_pose("stand", f, 30.0)) for f in (0, 1)])
+    lengths = sequence_lengths(truth)
+    shoulder, elbow, hand = INDEX["left_shoulder"], INDEX["left_elbow"], INDEX["left_hand"]
+    upper, lower = (np.linalg.norm(truth[1, a] - truth[1, b]) for a, b in ((elbow, shoulder), (hand, elbow)))
+    neck, pelvis = truth[1, INDEX["neck"]], truth[1, INDEX["pelvis"]]
+    down = (pelvis - neck) / np.linalg.norm(pelvis - neck)
+    along = neck + np.linspace(0.0, 1.0, 2000)[:, None] * (pelvis - neck)  # the trunk's axis
+    wrong_elbow = along[np.argmin(np.abs(np.linalg.norm(along - truth[1, shoulder], axis=1) - upper))]
+    wrong_hand = wrong_elbow + lower * down
+    steps = np.linspace(0, 1, 40)[:, None]
+    trunk_axis = neck + steps * (wrong_hand - neck)
+    to_elbow = truth[1, shoulder] + steps * (wrong_elbow - truth[1, shoulder])
+    medial = [np.concatenate([_bone_points(k), trunk_axis, to_elbow]).astype(np.float32) for k in truth]
+    poses = truth.copy()
+    poses[1, elbow], poses[1, hand] = wrong_elbow, wrong_hand
+    trusted = np.ones(poses.shape[:2], bool)
+    trusted[1, hand] = False
+    found, moved = search_limb_ends(poses, trusted, medial, lengths, stature_of(lengths))
+    assert np.linalg.norm(wrong_hand - truth[1, hand]) > 0.2
+    assert not moved[0].any() and moved[1, hand]
+    assert np.linalg.norm(found[1, hand] - truth[1, hand]) < 0.03
+
+
 def test_a_trusted_hand_that_jumped_away_from_the_frame_before_is_searched_for():
     """The track trusts its hand in every frame, but after the first it jumped 40 cm off the arm, into
     empty space: farther than a hand moves in a frame at 30 fps (END_SPEED). It is searched for from

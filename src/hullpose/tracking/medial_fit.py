@@ -196,7 +196,10 @@ def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, 
     cannot share one stretch of the medial axis (both hands held before the chest), nor can an arm fold
     through the torso."""
     clip, pull = _CLIP * stature, 1.0 / stature
-    own, _ = _limb_offsets(tree, root, end[None], upper, lower, clip, _SEARCH_CIRCLE)
+    other_tree = cKDTree(others)
+    own, own_middle = _limb_offsets(tree, root, end[None], upper, lower, clip, _SEARCH_CIRCLE)
+    if np.isfinite(own[0]) and _runs_along(other_tree, root, own_middle[0], end, stature):
+        own[0] = np.inf  # the track's limb lies on the axis of another limb (a hand drifted onto a knee)
     if own[0] <= tolerance * stature:  # the track's limb already lies on the axis
         return ON_AXIS
     near = tree.data[tree.query_ball_point(expected, np.sqrt(clip / pull))]
@@ -211,14 +214,19 @@ def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, 
     seeds = near[sparse[np.argsort(coarse + pulled[sparse])[:_REFINED]]]
     few = np.flatnonzero(np.min(np.sum((near[:, None] - seeds[None]) ** 2, axis=2), axis=1) <= (_NEIGHBOURS * stature) ** 2)
     off, middle = _limb_offsets(tree, root, near[few], upper, lower, clip, _SEARCH_CIRCLE)
-    other_tree = cKDTree(others)
     for i in np.flatnonzero(np.isfinite(off)):
-        if other_tree.query(limb_samples(root, middle[i], near[few[i]], _ALONG[:, 0]))[0].mean() < _APART * stature:
+        if _runs_along(other_tree, root, middle[i], near[few[i]], stature):
             off[i] = np.inf
     best = int(np.argmin(off + pulled[few]))
     if off[best] <= tolerance * stature and off[best] < own[0]:
         return near[few[best]], middle[best]
     return None
+
+
+def _runs_along(other_tree: cKDTree, root: np.ndarray, middle: np.ndarray, end: np.ndarray, stature: float) -> bool:
+    """Whether the limb root -> middle -> end runs along the bones in ``other_tree`` (the track's other
+    limbs and trunk), nearer on average than two limbs' thickness (:data:`_APART`)."""
+    return bool(other_tree.query(limb_samples(root, middle, end, _ALONG[:, 0]))[0].mean() < _APART * stature)
 
 
 def fit_to_medial_axis(
