@@ -86,7 +86,7 @@ def test_an_untrusted_hand_is_found_on_its_arm():
     poses[:, elbow] += [0.05, 0.0, -0.05]
     trusted = np.ones(poses.shape[:2], bool)
     trusted[:, hand] = False
-    found, moved = search_limb_ends(poses, trusted, medial, lengths, stature_of(lengths))
+    found, moved, _ = search_limb_ends(poses, trusted, medial, lengths, stature_of(lengths))
     assert moved[:, hand].all() and moved[:, elbow].all()
     assert np.linalg.norm(found[:, hand] - truth[:, hand], axis=1).max() < 0.03
     assert np.linalg.norm(found[:, elbow] - truth[:, elbow], axis=1).max() < 0.04
@@ -94,7 +94,7 @@ def test_an_untrusted_hand_is_found_on_its_arm():
     np.testing.assert_array_equal(found[:, others], poses[:, others])
     # a trusted hand is not searched for, and without medial points there is nothing to search
     for kept, axes in ((np.ones_like(trusted), medial), (trusted, [None] * 3)):
-        same, none = search_limb_ends(poses, kept, axes, lengths, stature_of(lengths))
+        same, none, _ = search_limb_ends(poses, kept, axes, lengths, stature_of(lengths))
         assert not none.any() and np.array_equal(same, poses)
 
 
@@ -121,8 +121,9 @@ def test_a_search_starts_from_the_frame_before_when_its_limb_lies_on_the_axis():
     poses[1:, [elbow, hand]] = other[1:, [elbow, hand]] + [0.0, 0.0, 0.02]
     trusted = np.ones(poses.shape[:2], bool)
     trusted[:, hand] = False
-    found, moved = search_limb_ends(poses, trusted, medial, lengths, stature_of(lengths))
+    found, moved, on_axis = search_limb_ends(poses, trusted, medial, lengths, stature_of(lengths))
     assert not moved[0, hand] and moved[1:, hand].all()
+    assert on_axis[0, hand] and not on_axis[1:].any() and not on_axis[0, elbow]  # the hull holds the first frame's hand
     assert np.linalg.norm(found[:, hand] - truth[:, hand], axis=1).max() < 0.03
     assert np.linalg.norm(other[1, hand] - truth[1, hand]) > 0.15  # the other stretch's end is far
 
@@ -150,7 +151,7 @@ def test_a_hand_whose_arm_lies_along_the_trunk_is_searched_for_from_the_frame_be
     poses[1, elbow], poses[1, hand] = wrong_elbow, wrong_hand
     trusted = np.ones(poses.shape[:2], bool)
     trusted[1, hand] = False
-    found, moved = search_limb_ends(poses, trusted, medial, lengths, stature_of(lengths))
+    found, moved, _ = search_limb_ends(poses, trusted, medial, lengths, stature_of(lengths))
     assert np.linalg.norm(wrong_hand - truth[1, hand]) > 0.2
     assert not moved[0].any() and moved[1, hand]
     assert np.linalg.norm(found[1, hand] - truth[1, hand]) < 0.03
@@ -171,10 +172,10 @@ def test_a_trusted_hand_that_jumped_away_from_the_frame_before_is_searched_for()
     poses[1:, hand] += [0.35, 0.2, 0.0]
     trusted = np.ones(poses.shape[:2], bool)
     assert END_SPEED * stature / 30.0 < 0.4 < END_SPEED * stature / 5.0
-    found, moved = search_limb_ends(poses, trusted, medial, lengths, stature, rate=30.0)
+    found, moved, _ = search_limb_ends(poses, trusted, medial, lengths, stature, rate=30.0)
     assert not moved[0].any() and moved[1:, hand].all()
     assert np.linalg.norm(found[:, hand] - truth[:, hand], axis=1).max() < 0.03
-    kept, none = search_limb_ends(poses, trusted, medial, lengths, stature, rate=5.0)
+    kept, none, _ = search_limb_ends(poses, trusted, medial, lengths, stature, rate=5.0)
     assert not none.any() and np.array_equal(kept, poses)
 
 
@@ -185,7 +186,7 @@ def test_a_hand_is_not_moved_onto_an_axis_that_does_not_fit_its_arm():
     trusted = np.ones(truth.shape[:2], bool)
     trusted[:, hand] = False
     far = _bone_points(truth[0]) + np.float32(1.0)  # the axis a metre away
-    found, moved = search_limb_ends(truth, trusted, [far], lengths, stature_of(lengths))
+    found, moved, _ = search_limb_ends(truth, trusted, [far], lengths, stature_of(lengths))
     assert not moved.any() and np.array_equal(found, truth)
 
 

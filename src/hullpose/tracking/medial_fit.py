@@ -128,7 +128,7 @@ def search_limb_ends(
     tolerance: float = 0.015,
     directions: tuple[int, ...] = (1, -1),
     rate: float | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Hands and ankles the track does not trust (``trusted`` (F, K) False) searched for on the medial axis.
 
     Candidates are the frame's medial points near where the end is expected: beside the end of the
@@ -145,14 +145,16 @@ def search_limb_ends(
     ``rate`` (frames a second), a trusted end is searched for too where it lies farther from the frame
     before's anchoring end than an end moves in a frame (:data:`END_SPEED`): there the track followed
     evidence that went astray (in a deep squat under a calibration error, the hand's track jumped 65 cm
-    onto the knee in one frame after the search had found the hand on its arm). Returns the poses and
-    (F, K) True where a keypoint moved.
+    onto the knee in one frame after the search had found the hand on its arm). Returns the poses,
+    (F, K) True where a keypoint moved, and (F, K) True at the untrusted ends whose tracked limb already
+    lay on the axis (the hull holds the track there, not the evidence).
 
     A candidate farther than sqrt(clip / pull) from where the end is expected cannot win (its pull alone
     exceeds any clipped distance), so only those nearer are scored.
     """
     out = np.array(poses, float)
     moved = np.zeros(out.shape[:2], bool)
+    confirmed = np.zeros(out.shape[:2], bool)
     usable = [f for f, pts in enumerate(medial) if pts is not None and len(pts) >= 2 and np.all(np.isfinite(out[f]))]
     max_step = np.inf if rate is None else END_SPEED * stature / rate
     for r, m, e in LIMBS:
@@ -174,12 +176,13 @@ def search_limb_ends(
                 found = _search_end(tree, out[f, r], out[f, e], expected, upper, lower, stature, tolerance, _other_bones(out[f], e))
                 if found is ON_AXIS:
                     on_axis.add(f)
+                    confirmed[f, e] = not trusted[f, e]
                 elif found is not None:
                     out[f, e], out[f, m] = found
                     moved[f, [m, e]] = True
                 elif not anchored:
                     failed_unanchored.add(f)
-    return out, moved
+    return out, moved, confirmed
 
 
 def _other_bones(pose: np.ndarray, end: int) -> np.ndarray:

@@ -310,7 +310,7 @@ class OnlineTracker:
         medial = [prev.medial if prev else None, newest.medial]
         points, conf, found = hull_evidence(
             poses, anchors, self._lengths, np.stack([np.zeros((18, 3)), newest.points]), np.stack([np.zeros(18), newest.conf]),
-            medial, [None, hull], directions=(1,), fit_from=1,
+            medial, [None, hull], directions=(1,), fit_from=1, drop_contradicted=True,
         )  # fmt: skip
         newest.points, newest.conf, newest.anchor = points[1], conf[1], found[1]
         newest.pose = pose

@@ -219,6 +219,7 @@ def hull_evidence(
     directions: tuple[int, ...] = (1, -1),
     fit_from: int = 0,
     rate: float | None = None,
+    drop_contradicted: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The evidence (F, K, 3) ``points`` and (F, K) ``conf`` with a track's elbows and knees fitted to the
     medial axis in place of the per-frame ones, where the fit found them on it; where the track (``poses``
@@ -228,10 +229,16 @@ def hull_evidence(
     (the online tracker refines its newest frame only; the frame before it only anchors the search);
     ``rate``: the frames' rate, frames a second, when a trusted end that jumped is searched for too
     (offline; online the newest frame's trust comes from the frames before it alone, and searching
-    those too made run_4cam's online track worse, 40.3 -> 42.5 mm). Returns the evidence, its
-    confidences and (F, K) True where a limb's end was found by the search."""
+    those too made run_4cam's online track worse, 40.3 -> 42.5 mm); ``drop_contradicted``: an untrusted
+    end whose tracked limb the medial axis already holds loses its evidence (NaN, confidence 0). Online,
+    where no later frame outvotes it, that evidence dragged the track off the limb the hull holds (in a
+    deep squat's bottom a hand put on the foot: squat 30.9 -> 23.7 mm); offline the smoothing over both
+    sides weighs it, and dropping it cost kick 0.7 mm. Returns the evidence, its confidences and (F, K)
+    True where a limb's end was found by the search."""
     stature = stature_of(lengths)
-    searched, found = search_limb_ends(poses, trusted, medial, lengths, stature, directions=directions, rate=rate)
+    searched, found, on_axis = search_limb_ends(poses, trusted, medial, lengths, stature, directions=directions, rate=rate)
+    if drop_contradicted:
+        points, conf = np.where(on_axis[..., None], np.nan, points), np.where(on_axis, 0.0, conf)
     fitted, moved = fit_to_medial_axis(searched, [m if f >= fit_from else None for f, m in enumerate(medial)], lengths, stature)
     new_conf = np.where(found, SEARCHED_CONFIDENCE, np.where(moved, np.maximum(conf, MEDIAL_CONFIDENCE), conf))
     evidence = np.where((moved | found)[..., None], fitted, points)
