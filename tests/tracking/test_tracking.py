@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hullpose.body.kinematics import BONE_JOINTS, JOINT_NAMES, Skeleton, bone_lengths_of, forward_kinematics, inverse_kinematics, joint_keypoints
+from hullpose.body.kinematics import BONE_JOINTS, JOINT_INDEX, JOINT_NAMES, Skeleton, bone_lengths_of, forward_kinematics, inverse_kinematics, joint_keypoints
 from hullpose.io.keypoints import INDEX, MIRROR
 from hullpose.tracking import TrackingError, TrackingParams, track
 from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths
@@ -94,6 +94,40 @@ def test_bone_lengths_come_out_within_a_centimetre_despite_outliers():
     spread = bone_lengths_of(result.keypoints[..., :3]).std(axis=0)
     assert spread.max() < 1e-4  # one skeleton: every frame has the same bones
     assert errors(result.keypoints, truth).max() < 0.05
+
+
+def _arms_folding_into_a_guard(truth: np.ndarray, folded: np.ndarray, cut: float) -> np.ndarray:
+    """``truth`` (F, K, 3) with both arms bent to 60 degrees in the ``folded`` frames and their elbows put
+    ``cut`` metres inside the bend, towards the hand, as a skeleton's corner lies; straight elsewhere."""
+    from scipy.spatial.transform import Rotation
+
+    out = truth.copy()
+    for side in ("left", "right"):
+        shoulder, elbow, hand = (INDEX[f"{side}_{n}"] for n in ("shoulder", "elbow", "hand"))
+        for f in np.flatnonzero(folded):
+            upper = out[f, elbow] - out[f, shoulder]
+            along = upper / np.linalg.norm(upper) * np.linalg.norm(out[f, hand] - out[f, elbow])  # the forearm held straight
+            axis = np.cross(upper, [0.0, 0.0, 1.0])
+            out[f, hand] = out[f, elbow] + Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(120)).apply(along)
+            inward = (out[f, shoulder] + out[f, hand]) / 2 - out[f, elbow]
+            out[f, elbow] += cut * inward / np.linalg.norm(inward)
+    return out
+
+
+def test_a_limbs_bones_are_measured_where_it_is_straight():
+    """Folded arms whose elbows lie inside the bend make both arm bones short; the straight frames give
+    them right. With too few straight frames, every frame counts."""
+    truth = walk(40)
+    lengths = sequence_lengths(truth)
+    upper, forearm = (JOINT_INDEX[n] for n in ("left_elbow", "left_hand"))
+    folded = np.arange(40) < 24  # a guard for most of the sequence
+    guard = _arms_folding_into_a_guard(truth, folded, cut=0.03)
+    got = sequence_lengths(guard)
+    assert abs(got[upper] - lengths[upper]) < 0.003 and abs(got[forearm] - lengths[forearm]) < 0.003
+    all_frames = np.median(bone_lengths_of(guard), axis=0)
+    assert all_frames[upper] < lengths[upper] - 0.01 and all_frames[forearm] < lengths[forearm] - 0.01
+    nearly_always = _arms_folding_into_a_guard(truth, np.arange(40) < 38, cut=0.03)  # 2 straight frames of 40
+    np.testing.assert_allclose(sequence_lengths(nearly_always)[[upper, forearm]], np.median(bone_lengths_of(nearly_always), axis=0)[[upper, forearm]], atol=0.003)
 
 
 def test_a_pelvis_that_leaves_the_trunk_for_several_frames_is_not_followed():

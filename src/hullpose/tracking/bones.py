@@ -1,7 +1,8 @@
 """One set of bone lengths per sequence, and poses held to it.
 
 The person's bones are measured once, robustly, from the frames where both ends of a bone were found: the
-median over frames, pooled over the left and right bone (one body, the same bones on both sides). Poses are
+median over frames, pooled over the left and right bone (one body, the same bones on both sides), an arm's
+and a leg's over the frames where the limb is straight. Poses are
 then projected onto those lengths by iterated distance constraints (position-based projection), with the
 pelvis and chest held at the middles of the hips and shoulders, each keypoint moving in inverse proportion
 to how much its evidence is trusted, so a well-found hand keeps its place and the elbow before it gives
@@ -35,8 +36,20 @@ def _bone_samples(points: np.ndarray, j: int) -> np.ndarray:
     return d[np.isfinite(d)]
 
 
+#: A limb whose included angle at the middle joint is at least this (degrees) counts as straight.
+STRAIGHT_DEG = 140.0
+#: Its bones are measured on the straight frames alone where they give at least this share of the samples
+#: (and 5): a folded limb's middle joint, the skeleton's corner, lies inside the bend, so both bones come
+#: out short (kick's guard: upper arm and forearm 230 and 341 mm over all frames, 251 and 354 straight;
+#: the ground truth's 259 and 365), while the straight frames' bones add up to the reach.
+MIN_STRAIGHT_SHARE = 0.1
+#: (root, middle, end) keypoint names of the two-bone limbs.
+_TWO_BONE_LIMBS = (("shoulder", "elbow", "hand"), ("hip", "knee", "ankle"))
+
+
 def sequence_lengths(points: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
-    """(J,) each bone's length over a sequence: the median, pooled over its left and right sides.
+    """(J,) each bone's length over a sequence: the median, pooled over its left and right sides, of the
+    frames where the limb is straight when there are enough of them (:data:`MIN_STRAIGHT_SHARE`).
 
     ``points`` (F, K, 3) has NaN where a keypoint is missing; ``weights`` (F, K), when given, leaves out the
     ends whose weight is below one half (rejected evidence). Raises ValueError for a bone never seen."""
@@ -44,12 +57,34 @@ def sequence_lengths(points: np.ndarray, weights: np.ndarray | None = None) -> n
     if weights is not None:
         pts[np.asarray(weights) < 0.5] = np.nan
     lengths = np.zeros(len(JOINT_NAMES))
+    straight = _straight_frames(pts)
     for j in BONE_JOINTS:
-        samples = np.concatenate([_bone_samples(pts, jj) for jj in sorted({j, MIRROR_JOINT[j]})])
+        sides = sorted({j, MIRROR_JOINT[j]})
+        samples = np.concatenate([_bone_samples(pts, jj) for jj in sides])
         if samples.size == 0:
             raise ValueError(f"the {JOINT_NAMES[j]} bone is not seen in any frame")
+        if j in straight:
+            kept = np.concatenate([_bone_samples(pts[straight[jj]], jj) for jj in sides])
+            if kept.size >= max(5, MIN_STRAIGHT_SHARE * samples.size):
+                samples = kept
         lengths[j] = float(np.median(samples))
     return lengths
+
+
+def _straight_frames(points: np.ndarray) -> dict[int, np.ndarray]:
+    """For each bone of a two-bone limb (by joint), (F,) the frames of ``points`` (F, K, 3) where that limb
+    is straight (:data:`STRAIGHT_DEG`)."""
+    out = {}
+    for side in ("left", "right"):
+        for names in _TWO_BONE_LIMBS:
+            root, middle, end = (points[:, INDEX[f"{side}_{n}"]] for n in names)
+            upper, lower = root - middle, end - middle
+            with np.errstate(invalid="ignore", divide="ignore"):
+                cos = np.einsum("fc,fc->f", upper, lower) / (np.linalg.norm(upper, axis=1) * np.linalg.norm(lower, axis=1))
+            is_straight = cos <= np.cos(np.radians(STRAIGHT_DEG))  # False where a keypoint is missing (NaN)
+            for name in names[1:]:
+                out[JOINT_INDEX[f"{side}_{name}"]] = is_straight
+    return out
 
 
 def stature_of(lengths: np.ndarray) -> float:
