@@ -8,7 +8,8 @@ from hullpose.body.kinematics import JOINT_INDEX
 from hullpose.hull.sketch import sketch_of
 from hullpose.hull.volume import Volume
 from hullpose.io.keypoints import INDEX
-from hullpose.tracking.hull_fit import elbows_inside_hull
+from hullpose.tracking.hull_fit import bones_inside, elbows_inside_hull
+from hullpose.tracking.medial_fit import middle_joint_circle
 
 VOXEL = 0.01
 ORIGIN = np.array([-0.6, -0.6, 0.6])
@@ -38,6 +39,7 @@ def _scene():
     poses = np.zeros((1, 18, 3))
     poses[0, :, :] = [0.3, 0.3, 1.0]  # every other keypoint well away from the arm
     poses[0, INDEX["pelvis"]], poses[0, INDEX["neck"]] = [0.0, 0.0, 1.0], [0.0, 0.0, 1.5]  # the trunk's axis
+    poses[0, INDEX["chest"]] = [0.0, 0.0, 1.4]
     poses[0, INDEX["right_shoulder"]], poses[0, INDEX["right_hand"]] = SHOULDER, HAND
     poses[0, INDEX["right_elbow"]] = [-0.05, 0.0, 1.3]  # inside the chest
     trusted = np.ones((1, 18), bool)
@@ -66,6 +68,29 @@ def test_an_arm_against_the_torso_is_placed_outside_it():
     out, placed = elbows_inside_hull(poses, points, conf, trusted, settled, [sketch_of(hull)], _lengths())
     assert placed[0, INDEX["right_elbow"]]
     assert np.linalg.norm(out[0, INDEX["right_elbow"]] - ELBOW) < 0.05
+
+
+def test_an_elbow_is_not_placed_across_the_bodys_midplane():
+    """The upper arm is missing from the hull (only the shoulder and the hand are there); the circle's
+    bones that stay inside run through the torso to the other arm, raised across the chest. An elbow
+    does not cross the midplane, so it is not taken from the other arm."""
+    torso = _capsules([(np.array([0.0, 0, 1.0]), np.array([0.0, 0, 1.45]))], 0.13)
+    ends = _capsules([(SHOULDER, SHOULDER + [0.0, 0.0, 0.01]), (HAND, HAND + [0.0, 0.0, 0.01])], 0.06)
+    other_arm = _capsules([(np.array([0.05, 0.12, 1.3]), np.array([0.35, 0.3, 1.45]))], 0.06)
+    hull = Volume(torso.occupancy | ends.occupancy | other_arm.occupancy, ORIGIN, VOXEL)
+    poses, points, conf, trusted, settled = _scene()
+    out, placed = elbows_inside_hull(poses, points, conf, trusted, settled, [sketch_of(hull)], _lengths())
+    elbow = out[0, INDEX["right_elbow"]]
+    midplane_normal = SHOULDER - poses[0, INDEX["chest"]]
+    assert not placed[0, INDEX["right_elbow"]] or (elbow - poses[0, INDEX["chest"]]) @ midplane_normal > 0
+    # what the rule turns down: inside the hull, across the midplane, and farther from the trunk's axis
+    sketch = sketch_of(hull)
+    lengths = _lengths()
+    circle = middle_joint_circle(SHOULDER, HAND, lengths[JOINT_INDEX["right_elbow"]], lengths[JOINT_INDEX["right_hand"]], 24)
+    inside = bones_inside(sketch, sketch.occupancy(), SHOULDER, circle, HAND)
+    across = (circle - poses[0, INDEX["chest"]]) @ midplane_normal <= 0
+    off_axis = np.linalg.norm(circle[:, :2], axis=1)
+    assert (inside & across).any() and off_axis[inside & across].max() > off_axis[inside & ~across].max(initial=0.0)
 
 
 def test_the_hull_says_nothing_when_the_whole_circle_or_none_of_it_is_inside():

@@ -69,10 +69,21 @@ def elbows_inside_hull(
                 continue
             occupancy = sketch.occupancy() if occupancy is None else occupancy
             inside = bones_inside(sketch, occupancy, poses[f, shoulder], circle, points[f, hand])
-            if inside.any() and not inside.all():
+            if not inside.any() or inside.all():
+                continue  # the hull says nothing
+            inside &= on_own_side(circle, poses[f, shoulder], poses[f, INDEX["chest"]])
+            if inside.any():
                 out[f, elbow] = farthest_from_trunk(circle[inside], poses[f, INDEX["pelvis"]], poses[f, INDEX["neck"]])
                 placed[f, elbow] = True
     return out, placed
+
+
+def on_own_side(elbows: np.ndarray, shoulder: np.ndarray, chest: np.ndarray) -> np.ndarray:
+    """(N,) whether each of ``elbows`` (N, 3) lies on its ``shoulder``'s side of the body's midplane (through
+    the ``chest``, across the shoulder line): an elbow crosses it only with the whole upper arm across the
+    chest, while the part of a circle the hull keeps can reach across the torso (a kick's guard at a third
+    of the frame rate: a left elbow placed on the right of the chest, 450 mm off)."""
+    return (elbows - chest) @ (shoulder - chest) > 0
 
 
 def farthest_from_trunk(points: np.ndarray, pelvis: np.ndarray, neck: np.ndarray) -> np.ndarray:
