@@ -197,12 +197,13 @@ def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, 
     A limb running along one of the track's other limbs or its trunk (``others``: points on their
     bones), nearer on average than two limbs' thickness (:data:`_APART`), is not a candidate: two limbs
     cannot share one stretch of the medial axis (both hands held before the chest), nor can an arm fold
-    through the torso."""
+    through the torso. Nor is the track's own limb on the axis when it runs so (a hand drifted onto a
+    shank lies on the shank's axis)."""
     clip, pull = _CLIP * stature, 1.0 / stature
     other_tree = cKDTree(others)
     own, own_middle = _limb_offsets(tree, root, end[None], upper, lower, clip, _SEARCH_CIRCLE)
     if np.isfinite(own[0]) and _runs_along(other_tree, root, own_middle[0], end, stature):
-        own[0] = np.inf  # the track's limb lies on the axis of another limb (a hand drifted onto a knee)
+        own[0] = np.inf  # the track's limb lies on another limb's axis
     if own[0] <= tolerance * stature:  # the track's limb already lies on the axis
         return ON_AXIS
     near = tree.data[tree.query_ball_point(expected, np.sqrt(clip / pull))]
