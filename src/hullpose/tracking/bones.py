@@ -1,12 +1,12 @@
 """One set of bone lengths per sequence, and poses held to it.
 
-The person's bones are measured once, robustly, from the frames where both ends of a bone were found: the
-median over frames, pooled over the left and right bone (one body, the same bones on both sides), an arm's
-and a leg's over the frames where the limb is straight. Poses are
-then projected onto those lengths by iterated distance constraints (position-based projection), with the
-pelvis and chest held at the middles of the hips and shoulders, each keypoint moving in inverse proportion
-to how much its evidence is trusted, so a well-found hand keeps its place and the elbow before it gives
-way; inverse kinematics then turns the pose into joint rotations, which reproduce it.
+The person's bones are measured once, robustly, from the frames where both ends of a bone were found:
+the median over frames, pooled over the left and right bone (one body, the same bones on both sides), an
+arm's and a leg's over the frames where the limb is straight. Poses are then projected onto those
+lengths by iterated distance constraints (position-based projection), with the pelvis and chest held at
+the middles of the hips and shoulders, each keypoint moving in inverse proportion to how much its
+evidence is trusted, so a well-found hand keeps its place and the elbow before it gives way; inverse
+kinematics then turns the pose into joint rotations, which reproduce it.
 
 Axis legend: F frames, K = 18 keypoints, J = 20 joints.
 """

@@ -1,16 +1,17 @@
 """Arms held inside the hull: an elbow placed where both of its bones lie inside the visual hull.
 
-The hull holds the body, so an arm's two bones lie wholly inside it. Where an upper arm hangs against the
-torso the hull's skeleton has no arm at all (the torso's medial axis runs 15-20 cm from it), and the
+The hull holds the body, so an arm's two bones lie wholly inside it. Where an upper arm hangs against
+the torso the hull's skeleton has no arm at all (the torso's medial axis runs 15-20 cm from it), and the
 per-frame method puts the elbow inside the chest while the hand, an end point, is right. Given the
 track's shoulder, the per-frame hand and the two bone lengths, the elbow lies on a circle; part of it
-keeps both bones inside the hull, but that part reaches into the chest too (the torso is hull as
-well). An arm does not pass through the torso, so of the circle's points whose bones lie inside the
-hull the one farthest from the trunk's axis (the track's pelvis to neck) becomes the elbow's evidence,
-and the per-frame hand is kept; only points on the shoulder's side of the body's midplane count, as
-the part of the circle inside the hull can reach through the torso to the far side. Where the whole circle is inside (an arm in front of the body) or none
-of it, the hull says nothing. Legs are left out: a folded thigh and calf merge into one blob of hull,
-in which many wrong knees lie (tried: the deep squat 2.7 mm worse).
+keeps both bones inside the hull, but that part reaches into the chest too (the torso is hull as well).
+An arm does not pass through the torso, so of the circle's points whose bones lie inside the hull the
+one farthest from the trunk's axis (the track's pelvis to neck) becomes the elbow's evidence, and the
+per-frame hand is kept; only points on the shoulder's side of the body's midplane count, as the part of
+the circle inside the hull can reach through the torso to the far side. Where the whole circle is inside
+(an arm in front of the body) or none of it, the hull says nothing. Legs are left out: a folded thigh
+and calf merge into one blob of hull, in which many wrong knees lie (tried: the deep squat 2.7 mm
+worse).
 
 Axis legend: F frames, K = 18 keypoints, N points on the circle.
 """
