@@ -202,10 +202,10 @@ def _search_end(tree: cKDTree, root, end, expected, upper: float, lower: float, 
     clip, pull = _CLIP * stature, 1.0 / stature
     other_tree = cKDTree(others)
     own, own_middle = _limb_offsets(tree, root, end[None], upper, lower, clip, _SEARCH_CIRCLE)
-    if np.isfinite(own[0]) and _runs_along(other_tree, root, own_middle[0], end, stature):
-        own[0] = np.inf  # the track's limb lies on another limb's axis
     if own[0] <= tolerance * stature:  # the track's limb already lies on the axis
-        return ON_AXIS
+        if not _runs_along(other_tree, root, own_middle[0], end, stature):
+            return ON_AXIS
+        own[0] = np.inf  # but on another limb's axis
     near = tree.data[tree.query_ball_point(expected, np.sqrt(clip / pull))]
     if len(near) == 0:
         return None
