@@ -6,7 +6,7 @@ capture, per frame against tracked: MPJPE, PCK@50, presence, left/right swaps, f
 acceleration error and the spread of the limb bones' lengths; then the time tracking takes per frame
 against the per-frame pipeline's. Prints markdown tables.
 
-    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online] [--definitions] [--notch-percentile 98] [--max-relative-radius 0.02]
+    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online] [--definitions] [--attribution] [--notch-percentile 98] [--max-relative-radius 0.02]
     python benchmarks/bench_tracking.py --synthetic [--frames 40] [--online]
     python benchmarks/bench_tracking.py --every 3   # every 3rd frame: the captures at a third of their frame rate
 
@@ -16,7 +16,10 @@ every built-in motion, a full turn among them, on rings of 12, 8, 6 and 4 camera
 capture online (``hullpose run --online``: each frame from the frames before it, at the default lag and
 with none) and prints what that costs against the offline track. ``--definitions`` also prints each
 capture's tracked error once the constant offsets (in the person's own axes) that the other captures
-share are taken away: what is left is not a difference of keypoint definition.
+share are taken away: what is left is not a difference of keypoint definition. ``--attribution`` also
+tracks each capture again with one group of its per-frame keypoints replaced by the ground truth's
+(where the per-frame method found them, at their confidence): how much of the tracked error that group's
+per-frame estimate causes, through the track too (a wrong shoulder misplaces the elbow fitted from it).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from hullpose.cli import known_fps
 from hullpose.hull.silhouettes import RaggedParams
 from hullpose.evaluation import GROUND_TRUTH, Evaluation, evaluate_arrays, ground_truth_of, per_keypoint_table, symmetric_offsets, without_offsets
 from hullpose.io.capture import open_capture
+from hullpose.io.keypoints import INDEX
 from hullpose.pipeline import PipelineOptions, Reconstructor
 from hullpose.tracking import TrackingParams, track
 from hullpose.tracking.online import OnlineParams, track_online
@@ -94,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-relative-radius", type=float, default=RaggedParams.max_relative_radius, help="ragged masks' largest closing radius, a share of their size")
     ap.add_argument("--every", type=int, default=1, metavar="N", help="every N-th frame only: the capture at 1/N of its frame rate")
     ap.add_argument("--definitions", action="store_true", help="also the tracked error left once the constant offsets the other captures share are taken away")
+    ap.add_argument("--attribution", action="store_true", help="also the tracked error with each group of per-frame keypoints replaced by the ground truth's")
     args = ap.parse_args(argv)
     options = PipelineOptions(ragged=RaggedParams(notch_percentile=args.notch_percentile, max_relative_radius=args.max_relative_radius))
     if not args.synthetic and not SHARED.is_dir():
@@ -108,9 +113,9 @@ def main(argv: list[str] | None = None) -> int:
                     root = Path(tmp) / f"{motion}_{cameras}"
                     synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=cameras, size=(480, 360), rgb=False)
                     captures[f"{motion}, {cameras}"] = root
-            return _report(captures, params, args.per_keypoint, args.online, options, args.every, args.definitions)
+            return _report(captures, params, args.per_keypoint, args.online, options, args.every, args.definitions, args.attribution)
     names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / GROUND_TRUTH).is_file())
-    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options, args.every, args.definitions)
+    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options, args.every, args.definitions, args.attribution)
 
 
 #: The online runs of ``--online``: (label, lag in seconds).
@@ -148,9 +153,10 @@ def _report(
     options: PipelineOptions = PipelineOptions(),
     every: int = 1,
     definitions: bool = False,
+    attribution: bool = False,
 ) -> int:
     """Run, track and evaluate each capture (every ``every``-th frame); print the tables."""
-    rows, speed, per_kp, online_rows, kept = [], [], {}, [], {}
+    rows, speed, per_kp, online_rows, kept, attributed = [], [], {}, [], {}, []
     for name, root in captures.items():
         frames, kp, evidence, pipeline_ms, fps, cameras, _ = per_frame(root, options, every=every)
         if not rows:
@@ -166,6 +172,8 @@ def _report(
         kept[name] = (tracked.keypoints, gt, frames, tracked_ev)
         if online:
             online_rows.append(_online_row(name, tracked_ev, frames, kp, fps, params, evidence, gt, pipeline_ms))
+        if attribution:
+            attributed.append(_attribution_row(name, tracked_ev, frames, kp, fps, params, evidence, gt))
         speed.append(f"| {name} | {len(frames)} | {pipeline_ms:.1f} | {track_ms:.2f} | {100 * track_ms / pipeline_ms:.1f} |")
         print(f"  {name}: done", file=sys.stderr, flush=True)
     print("| capture | keypoints | MPJPE mm | PCK@50 % | presence % | L/R swapped % | frames > 100 mm % | accel. error mm/frame² | bone spread mm |")
@@ -186,7 +194,44 @@ def _report(
     if definitions and len(kept) > 1:
         print("\nLess the constant offsets the other captures share\n")
         print(_definitions_table(kept))
+    if attribution:
+        print("\nTracked MPJPE (mm) with one group of per-frame keypoints replaced by the ground truth's\n")
+        print("| capture | as tracked | " + " | ".join(ATTRIBUTION_GROUPS) + " |")
+        print("|---|---|" + "---|" * len(ATTRIBUTION_GROUPS))
+        print("\n".join(attributed))
     return 0
+
+
+#: The groups of keypoints ``--attribution`` replaces, one at a time.
+ATTRIBUTION_GROUPS: dict[str, tuple[str, ...]] = {
+    "head": ("head",),
+    "neck, chest, shoulders": ("neck", "chest", "left_shoulder", "right_shoulder"),
+    "elbows": ("left_elbow", "right_elbow"),
+    "hands": ("left_hand", "right_hand"),
+    "pelvis, hips": ("pelvis", "left_hip", "right_hip"),
+    "knees": ("left_knee", "right_knee"),
+    "ankles": ("left_ankle", "right_ankle"),
+    "feet": ("left_foot", "right_foot"),
+}
+
+
+def with_ground_truth(kp: np.ndarray, gt: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """(F, 18, 4) per-frame keypoints with those ``names`` moved onto the (F, 18, 3+) ground truth where
+    they were found (confidence kept; a missing one stays missing)."""
+    out = np.array(kp, float, copy=True)
+    idx = [INDEX[n] for n in names]
+    found = out[:, idx, 3] > 0
+    out[:, idx, :3] = np.where(found[..., None], np.asarray(gt, float)[:, idx, :3], out[:, idx, :3])
+    return out
+
+
+def _attribution_row(name: str, tracked: Evaluation, frames, kp, fps, params, evidence, gt) -> str:
+    """One capture's tracked MPJPE, and again with each of :data:`ATTRIBUTION_GROUPS` from the ground truth."""
+    cells = [f"{tracked.mpjpe_mm:.1f}"]
+    for names in ATTRIBUTION_GROUPS.values():
+        again = track(frames, with_ground_truth(kp, gt, names), fps, params, **evidence)
+        cells.append(f"{evaluate_arrays(again.keypoints, gt, frames=frames).mpjpe_mm:.1f}")
+    return f"| {name} | " + " | ".join(cells) + " |"
 
 
 #: Keypoints whose definitions differ most from the ground truth's, reported by ``--definitions``.
