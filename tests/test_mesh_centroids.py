@@ -32,5 +32,4 @@ def test_two_boxes_weigh_by_their_volumes_not_by_their_vertices():
     verts = np.vstack([big, small])
     tris = np.vstack([big_tris, small_tris + len(big)])
     volume = mesh_centroids.volume_centroid(verts[tris], (0.0, 0.2), (0.0, 0.2), 0.01)
-    assert volume[2] == pytest.approx((0.2 * 4 + 0.55 * 1) / 5, abs=1e-9)
-    assert verts[:, 2].mean() == pytest.approx(0.375)  # the vertices' centroid: halfway, whatever the volumes
+    assert volume[2] == pytest.approx((0.2 * 4 + 0.55 * 1) / 5, abs=1e-9)  # the vertices' centroid is at 0.375
