@@ -6,7 +6,7 @@ capture, per frame against tracked: MPJPE, PCK@50, presence, left/right swaps, f
 acceleration error and the spread of the limb bones' lengths; then the time tracking takes per frame
 against the per-frame pipeline's. Prints markdown tables.
 
-    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online] [--definitions] [--attribution] [--notch-percentile 98] [--max-relative-radius 0.02]
+    python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online [--known-bones]] [--definitions] [--attribution] [--notch-percentile 98] [--max-relative-radius 0.02]
     python benchmarks/bench_tracking.py --synthetic [--frames 40] [--online]
     python benchmarks/bench_tracking.py --every 3   # every 3rd frame: the captures at a third of their frame rate
 
@@ -14,9 +14,11 @@ against the per-frame pipeline's. Prints markdown tables.
 every built-in motion, a full turn among them, on rings of 12, 8, 6 and 4 cameras (480x360 px masks).
 ``--per-keypoint`` also prints each keypoint's tracked error per capture; ``--online`` also tracks each
 capture online (``hullpose run --online``: each frame from the frames before it, at the default lag and
-with none) and prints what that costs against the offline track. ``--definitions`` also prints each
-capture's tracked error once the constant offsets (in the person's own axes) that the other captures
-share are taken away: what is left is not a difference of keypoint definition. ``--attribution`` also
+with none) and prints what that costs against the offline track; with ``--known-bones`` also at the
+default lag holding the offline track's bones from the first frame (``hullpose run --online --bones``).
+``--definitions`` also prints each capture's tracked error once the constant offsets (in the person's
+own axes) that the other captures share are taken away: what is left is not a difference of keypoint
+definition. ``--attribution`` also
 tracks each capture again with one group of its per-frame keypoints replaced by the ground truth's
 (where the per-frame method found them, at their confidence): how much of the tracked error that group's
 per-frame estimate causes, through the track too (a wrong shoulder misplaces the elbow fitted from it).
@@ -25,6 +27,7 @@ per-frame estimate causes, through the track too (a wrong shoulder misplaces the
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import tempfile
@@ -99,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--every", type=int, default=1, metavar="N", help="every N-th frame only: the capture at 1/N of its frame rate")
     ap.add_argument("--definitions", action="store_true", help="also the tracked error left once the constant offsets the other captures share are taken away")
     ap.add_argument("--attribution", action="store_true", help="also the tracked error with each group of per-frame keypoints replaced by the ground truth's")
+    ap.add_argument("--known-bones", action="store_true", help="with --online: also online with the offline track's bones held from the first frame")
     args = ap.parse_args(argv)
     options = PipelineOptions(ragged=RaggedParams(notch_percentile=args.notch_percentile, max_relative_radius=args.max_relative_radius))
     if not args.synthetic and not SHARED.is_dir():
@@ -113,22 +117,26 @@ def main(argv: list[str] | None = None) -> int:
                     root = Path(tmp) / f"{motion}_{cameras}"
                     synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=cameras, size=(480, 360), rgb=False)
                     captures[f"{motion}, {cameras}"] = root
-            return _report(captures, params, args.per_keypoint, args.online, options, args.every, args.definitions, args.attribution)
+            return _report(captures, params, args.per_keypoint, args.online, options, args.every, args.definitions, args.attribution, args.known_bones)
     names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / GROUND_TRUTH).is_file())
-    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options, args.every, args.definitions, args.attribution)
+    return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options, args.every, args.definitions, args.attribution, args.known_bones)
 
 
 #: The online runs of ``--online``: (label, lag in seconds).
 ONLINE_LAGS = ((f"lag {OnlineParams.lag_s:g} s", OnlineParams.lag_s), ("lag 0", 0.0))
 
 
-def _online_row(name: str, offline: Evaluation, frames, kp, fps, params, evidence, gt, pipeline_ms: float) -> str:
+def _online_row(name: str, offline: Evaluation, frames, kp, fps, params, evidence, gt, pipeline_ms: float, bones: np.ndarray | None = None) -> str:
     """One capture's online runs against its offline track: MPJPE, acceleration error, frames over 100 mm,
-    bone spread and time, per lag."""
+    bone spread and time, per lag; with ``bones`` (the offline track's), also the default lag holding
+    those from the first frame (``hullpose run --online --bones``)."""
     cells = [f"{offline.mpjpe_mm:.1f} / {offline.accel_mm:.1f}"]
-    for _, lag in ONLINE_LAGS:
+    runs = [(lag, params) for _, lag in ONLINE_LAGS]
+    if bones is not None:
+        runs.append((OnlineParams.lag_s, dataclasses.replace(params, bones=tuple(bones))))
+    for lag, run_params in runs:
         t0 = time.perf_counter()
-        tracked = track_online(frames, kp, fps, params, OnlineParams(lag_s=lag), **evidence)
+        tracked = track_online(frames, kp, fps, run_params, OnlineParams(lag_s=lag), **evidence)
         ms = (time.perf_counter() - t0) * 1000 / len(frames)
         ev = evaluate_arrays(tracked.keypoints, gt, frames=frames)
         cells.append(f"{ev.mpjpe_mm:.1f} / {ev.accel_mm:.1f} | {100 * ev.over_100:.1f} | {100 * ev.swapped:.1f} | {ev.bone_spread_mm:.1f} | {ms:.1f} ({100 * ms / pipeline_ms:.0f} %)")
@@ -154,6 +162,7 @@ def _report(
     every: int = 1,
     definitions: bool = False,
     attribution: bool = False,
+    known_bones: bool = False,
 ) -> int:
     """Run, track and evaluate each capture (every ``every``-th frame); print the tables."""
     rows, speed, per_kp, online_rows, kept, attributed = [], [], {}, [], {}, []
@@ -171,7 +180,8 @@ def _report(
         per_kp[name] = tracked_ev.per_keypoint_mm
         kept[name] = (tracked.keypoints, gt, frames, tracked_ev)
         if online:
-            online_rows.append(_online_row(name, tracked_ev, frames, kp, fps, params, evidence, gt, pipeline_ms))
+            bones = tracked.motion.skeleton.lengths if known_bones else None
+            online_rows.append(_online_row(name, tracked_ev, frames, kp, fps, params, evidence, gt, pipeline_ms, bones))
         if attribution:
             attributed.append(_attribution_row(name, tracked_ev, frames, kp, fps, params, evidence, gt))
         speed.append(f"| {name} | {len(frames)} | {pipeline_ms:.1f} | {track_ms:.2f} | {100 * track_ms / pipeline_ms:.1f} |")
@@ -184,9 +194,10 @@ def _report(
     print("|---|---|---|---|---|")
     print("\n".join(speed))
     if online:
-        head = " | ".join(f"{label}: MPJPE mm / accel. | frames > 100 mm % | L/R swapped % | bone spread mm | ms/frame (of pipeline)" for label, _ in ONLINE_LAGS)
+        labels = [label for label, _ in ONLINE_LAGS] + ([f"lag {OnlineParams.lag_s:g} s, the offline bones"] if known_bones else [])
+        head = " | ".join(f"{label}: MPJPE mm / accel. | frames > 100 mm % | L/R swapped % | bone spread mm | ms/frame (of pipeline)" for label in labels)
         print(f"\nOnline against offline\n\n| capture | offline: MPJPE mm / accel. mm/frame² | {head} |")
-        print("|---|---|" + "---|" * (5 * len(ONLINE_LAGS)))
+        print("|---|---|" + "---|" * (5 * len(labels)))
         print("\n".join(online_rows))
     if per_keypoint:
         print("\nPer-keypoint error of the tracked keypoints, mm\n")

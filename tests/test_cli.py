@@ -311,6 +311,40 @@ def test_online_options_that_do_not_fit_are_refused(capture, tmp_path, capsys, a
     assert message in capsys.readouterr().err
 
 
+def test_run_holds_the_bones_of_an_earlier_run(capture, tmp_path, capsys):
+    first = tmp_path / "first"
+    assert main(["run", str(capture), "-o", str(first), *GRID]) == EXIT_OK
+    bones = [j["length"] for j in json.loads((first / "skeleton.json").read_text())["joints"]]
+    longer = json.loads((first / "skeleton.json").read_text())
+    for joint in longer["joints"]:  # another take's bones: 5 % longer
+        joint["length"] *= 1.05
+        joint["offset"] = [1.05 * v for v in joint["offset"]]
+    (tmp_path / "calibration.json").write_text(json.dumps(longer))
+    for extra in ([], ["--online"]):
+        out = tmp_path / ("online" if extra else "offline")
+        assert main(["run", str(capture), "-o", str(out), *GRID, "--bones", str(tmp_path / "calibration.json"), *extra]) == EXIT_OK
+        held = [j["length"] for j in json.loads((out / "skeleton.json").read_text())["joints"]]
+        np.testing.assert_allclose(held, 1.05 * np.array(bones), rtol=1e-6)
+        assert json.loads((out / "log.jsonl").read_text().splitlines()[-1])["tracking"]["bones"] == "given"
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--units", "mm"], "its bones are in 'm', this run's units are 'mm'"),
+        (["--no-track"], "--bones and --no-track exclude each other"),
+    ],
+)
+def test_bones_that_do_not_fit_are_refused(capture, tmp_path, capsys, args, message):
+    first = tmp_path / "first"
+    assert main(["run", str(capture), "-o", str(first), *GRID]) == EXIT_OK
+    assert main(["run", str(capture), "-o", str(tmp_path / "res"), *GRID, "--bones", str(first / "skeleton.json"), *args]) == EXIT_USAGE
+    assert message in capsys.readouterr().err
+    assert main(["run", str(capture), "-o", str(tmp_path / "res"), *GRID, "--bones", str(first / "keypoints3d.json")]) == EXIT_USAGE
+    assert "not a hullpose skeleton file" in capsys.readouterr().err
+
+
 def test_a_single_frame_keeps_its_per_frame_keypoints(capture, tmp_path, capsys):
     out = tmp_path / "res"
     assert main(["run", str(capture), "-o", str(out), "--frames", "1", *GRID]) == EXIT_OK

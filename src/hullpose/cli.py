@@ -37,6 +37,7 @@ from rich.text import Text
 import hullpose
 from hullpose.cluster import DEFAULT_BATCH_FRAMES
 from hullpose.io.capture import EXCLUDED, Capture, open_capture
+from hullpose.io.skeleton_file import read_skeleton
 from hullpose.errors import HullposeError, MissingFrameError, ReconstructionError
 from hullpose.evaluation import GROUND_TRUTH, evaluate_files, keypoint_errors
 from hullpose.pipeline import (
@@ -306,6 +307,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--smoothing-hz", type=_positive_float, default=TrackingParams.cutoff_hz, metavar="HZ",
         help="tracking: cut-off of the trajectory smoothing, Hz; lower is smoother, higher follows faster motion (default: %(default)s)",
+    )  # fmt: skip
+    r.add_argument(
+        "--bones", type=Path, default=None, metavar="SKELETON_JSON",
+        help="tracking: hold the bones of this skeleton.json (an earlier tracked run of the same person, in the same units) "
+        "instead of measuring them on this sequence; steadies an --online run from its first frame",
     )  # fmt: skip
     r.add_argument(
         "--online", action="store_true",
@@ -650,6 +656,8 @@ def cmd_run(args, console: Console, err: Console) -> int:
     if args.scheduler is not None and args.workers is not None:
         raise HullposeError("--workers and --scheduler exclude each other: the cluster's workers run the frames")
     cluster = {"scheduler": args.scheduler, "batch_frames": args.batch_frames} if args.scheduler else None
+    if args.no_track and args.bones is not None:
+        raise HullposeError("--bones and --no-track exclude each other: the bones are the tracking's")
     tracking = None if args.no_track else _tracking_params(args)
     online = _online_params(args, tracking)
     run = _reconstruct(cap, args.out, frames, options, talk, args.workers, args.resume, tracking, cluster, online)
@@ -662,10 +670,19 @@ def cmd_run(args, console: Console, err: Console) -> int:
 
 
 def _tracking_params(args) -> TrackingParams:
+    bones = None if args.bones is None else _bones_of(args.bones, args.units)
     try:
-        return TrackingParams(cutoff_hz=args.smoothing_hz)
+        return TrackingParams(cutoff_hz=args.smoothing_hz, bones=bones)
     except ValueError as exc:
-        raise HullposeError(str(exc)) from None
+        raise HullposeError(f"{args.bones}: {exc}" if bones is not None else str(exc)) from None
+
+
+def _bones_of(path: Path, units: str) -> tuple[float, ...]:
+    """The bone lengths of a ``skeleton.json`` given to ``--bones``, which must be in the run's ``units``."""
+    motion, meta = read_skeleton(path)
+    if meta["units"] != units:
+        raise HullposeError(f"{path}: its bones are in {meta['units']!r}, this run's units are {units!r} (--units)")
+    return tuple(float(v) for v in motion.skeleton.lengths)
 
 
 def _online_params(args, tracking: TrackingParams | None) -> OnlineParams | None:

@@ -188,3 +188,17 @@ def test_bad_settings_and_frames_are_refused():
         tracker.update(5, kp[1])
     with pytest.raises(ValueError, match=r"\(18, 4\)"):
         tracker.update(6, kp[1, :, :3])
+
+
+def test_known_bones_are_held_from_the_first_frame():
+    truth = walk(60)
+    kp = observed(truth, 0.03, seed=4)
+    true_lengths = np.median(bone_lengths_of(truth), axis=0)
+    measured = track_online(list(range(60)), kp, FPS)
+    known = track_online(list(range(60)), kp, FPS, TrackingParams(bones=tuple(true_lengths)))
+    bones = list(BONE_JOINTS)
+    spread = lambda r: bone_lengths_of(r.keypoints[:, :, :3])[:, bones].std(axis=0).max()
+    assert spread(measured) > 1e-3  # while they settle, measured bones change
+    assert spread(known) < 1e-6
+    np.testing.assert_allclose(bone_lengths_of(known.keypoints[:1, :, :3])[0, bones], true_lengths[bones], atol=1e-6)
+    assert known.summary()["bones"] == "given" and measured.summary()["bones"] == "measured"

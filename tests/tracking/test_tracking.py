@@ -378,3 +378,23 @@ def test_a_fast_kick_at_10_fps_is_not_cut_short():
     result = track(list(range(0, 40, 3)), observed(truth, 0.01, seed=4), 30.0)
     foot = np.linalg.norm(result.keypoints[:, INDEX["right_foot"], :3] - truth[:, INDEX["right_foot"]], axis=-1)
     assert foot.max() < 0.08, foot.max().round(3)
+
+
+def test_known_bones_are_held_instead_of_measured():
+    truth = walk(40)
+    kp = observed(truth, 0.02, seed=5)
+    true_lengths = np.median(bone_lengths_of(truth), axis=0)
+    longer = tuple(true_lengths * 1.05)  # a calibration take's bones: whatever they are, they are held
+    result = track(list(range(40)), kp, FPS, TrackingParams(bones=longer))
+    np.testing.assert_allclose(result.motion.skeleton.lengths, longer)
+    got = bone_lengths_of(result.keypoints[:, :, :3])[:, list(BONE_JOINTS)]
+    np.testing.assert_allclose(got, np.broadcast_to(np.array(longer)[list(BONE_JOINTS)], got.shape), atol=1e-6)
+    assert result.summary()["bones"] == "given"
+
+
+def test_known_bones_must_be_one_positive_length_per_bone():
+    with pytest.raises(ValueError, match="one per joint"):
+        TrackingParams(bones=(0.3, 0.4))
+    lengths = [0.0] * len(JOINT_NAMES)
+    with pytest.raises(ValueError, match="must be positive: left_hip"):
+        TrackingParams(bones=tuple(lengths))

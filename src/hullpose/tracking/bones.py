@@ -13,6 +13,8 @@ Axis legend: F frames, K = 18 keypoints, J = 20 joints.
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 from numba import njit
 
@@ -69,6 +71,18 @@ def sequence_lengths(points: np.ndarray, weights: np.ndarray | None = None) -> n
                 samples = kept
         lengths[j] = float(np.median(samples))
     return lengths
+
+
+def known_bones(bones: Sequence[float]) -> tuple[float, ...]:
+    """Given bone lengths checked: one per joint, positive where the joint ends a bone (the root's, the
+    spine's and the neck base's are not used). Raises ValueError naming what is wrong."""
+    values = tuple(float(b) for b in bones)
+    if len(values) != len(JOINT_NAMES):
+        raise ValueError(f"bone lengths: {len(values)} given, one per joint needed ({len(JOINT_NAMES)})")
+    short = [JOINT_NAMES[j] for j in BONE_JOINTS if not values[j] > 0]
+    if short:
+        raise ValueError(f"bone lengths must be positive: {', '.join(short)}")
+    return values
 
 
 def _straight_frames(points: np.ndarray) -> dict[int, np.ndarray]:

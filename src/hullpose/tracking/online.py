@@ -183,6 +183,7 @@ class OnlineTracker:
             reinitialised=[o.frame for o in self._out if o.state == "reinitialised"],
             untracked=[o.frame for o in self._out if o.state == "untracked"],
             online_lag_s=self.online.lag_s,
+            bones_given=self.params.bones is not None,
         )
 
     # -- the steps ---------------------------------------------------------------------------------------
@@ -233,6 +234,9 @@ class OnlineTracker:
         """The bones from the frames so far, until they settle; whether the newest frame joined the frames
         they are measured on."""
         if self._settled:
+            return False
+        if self.params.bones is not None:  # known from an earlier take: nothing to measure
+            self._lengths, self._settled = np.array(self.params.bones), True
             return False
         newest = self._rows[-1]
         pooled = bool(newest.conf.any())

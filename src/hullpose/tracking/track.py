@@ -17,6 +17,7 @@ Axis legend: F frames, K = 18 keypoints.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import reduce
@@ -31,7 +32,7 @@ from hullpose.hull.sketch import HullSketch
 from hullpose.io.keypoints import INDEX
 from hullpose.io.skeleton_file import Motion
 from hullpose.tracking.borrowed import borrowed_evidence
-from hullpose.tracking.bones import hold_to_lengths, length_outliers, sequence_lengths, stature_of
+from hullpose.tracking.bones import hold_to_lengths, known_bones, length_outliers, sequence_lengths, stature_of
 from hullpose.tracking.labels import LABELLING_NAMES, apply_labels, consistent_labels
 from hullpose.tracking.limits import JointLimits, hold_to_limits
 from hullpose.tracking.hull_fit import elbows_inside_hull
@@ -70,11 +71,24 @@ class TrackingParams:
     fitted_confidence: float = 0.3
     #: The joints' anatomical ranges the poses are held to (:mod:`.limits`); None: not held.
     limits: JointLimits | None = JointLimits()
+    #: The person's bone lengths, one per joint (:data:`~hullpose.body.kinematics.JOINT_NAMES`, keypoint
+    #: units), when known from an earlier take (its ``skeleton.json``); None: measured from the sequence.
+    bones: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         for name in ("cutoff_hz", "outlier_scale", "length_tolerance", "lost_after_s", "fitted_confidence"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"tracking parameter {name} must be positive, got {getattr(self, name)}")
+        if self.bones is not None:
+            object.__setattr__(self, "bones", known_bones(self.bones))
+
+
+def measured_or_known(points: np.ndarray, params: TrackingParams, weights: np.ndarray | None = None) -> np.ndarray:
+    """(J,) the bone lengths to hold: ``params.bones`` when known, else measured on ``points`` (F, K, 3)
+    (:func:`~.bones.sequence_lengths`, leaving out evidence whose ``weights`` are under one half)."""
+    if params.bones is not None:
+        return np.array(params.bones)
+    return sequence_lengths(points, weights)
 
 
 @dataclass
@@ -94,12 +108,15 @@ class Tracked:
     untracked: list[int] = field(default_factory=list)
     #: Set when tracked online (:mod:`.online`): how long after each frame its pose was given, seconds.
     online_lag_s: float | None = None
+    #: Whether the bones were given (:attr:`TrackingParams.bones`) rather than measured on the sequence.
+    bones_given: bool = False
 
     def summary(self) -> dict:
         """What tracking did, as plain JSON values (the ``log.jsonl`` tracking record)."""
         out = {
             "frames": len(self.frames),
             "bone_lengths": {n: round(float(v), 6) for n, v in zip(JOINT_NAMES, self.motion.skeleton.lengths) if v > 0},
+            "bones": "given" if self.bones_given else "measured",
             "relabelled": {str(f): how for f, how in self.relabelled.items()},
             "filled": self.filled,
             "reinitialised": self.reinitialised,
@@ -172,7 +189,7 @@ def track(
         points, conf = _bridged(fit, points, conf, params.fitted_confidence)
         points, conf = _with_hull_evidence(fit, points, conf, _placed(medial, at, grid.length), _placed(hulls, at, grid.length), fps / grid.step)
         fit = _fit(points, conf, grid, fps, params)
-    return fit.tracked(frames, at, grid, relabelled)
+    return dataclasses.replace(fit.tracked(frames, at, grid, relabelled), bones_given=params.bones is not None)
 
 
 def _on_timeline(kp: np.ndarray, at: np.ndarray, length: int) -> tuple[np.ndarray, np.ndarray]:
@@ -288,7 +305,7 @@ class _Fit:
 def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, params: TrackingParams) -> _Fit:
     """Bones, weak and borrowed evidence, segments, smoothing, the poses held to the bones and their rotations."""
     try:
-        lengths = sequence_lengths(points)
+        lengths = measured_or_known(points, params)
     except ValueError as exc:
         raise TrackingError(f"cannot track: {exc}") from None
     stature = stature_of(lengths)
@@ -298,7 +315,7 @@ def _fit(points: np.ndarray, conf: np.ndarray, grid: "_Timeline", fps: float, pa
     *first, evidence, borrowed = smooth_without_borrowed(points, evidence, lam, scale)  # the whole timeline in one stretch
     segments, trust = _segments(evidence, first[1], fps / grid.step, params)
     with contextlib.suppress(ValueError):  # measured again on the evidence the first pass trusted, if it saw every bone
-        lengths = sequence_lengths(points, trust)
+        lengths = measured_or_known(points, params, trust)
     smoothed, weights, states = _fit_segments(points, evidence, segments, lam, scale, first)
     posed = np.isfinite(smoothed).all(axis=(1, 2))
     root, rot = inverse_kinematics(held_pose(smoothed[posed], hold_weights(weights, borrowed)[posed], lengths, params.limits))
