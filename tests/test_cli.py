@@ -326,7 +326,7 @@ def test_run_holds_the_bones_of_an_earlier_run(capture, tmp_path, capsys):
         held = [j["length"] for j in json.loads((out / "skeleton.json").read_text())["joints"]]
         np.testing.assert_allclose(held, 1.05 * np.array(bones), rtol=1e-6)
         assert json.loads((out / "log.jsonl").read_text().splitlines()[-1])["tracking"]["bones"] == "given"
-    capsys.readouterr()
+        assert "one skeleton over 3 frames, bones given;" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

@@ -556,7 +556,7 @@ def summarize_tracking(run: CaptureRun, console: Console) -> None:
             console.print(run.tracking_note, highlight=False)
         return
     how = "tracked: one skeleton" if t.online_lag_s is None else f"tracked online (each frame's pose {t.online_lag_s:g} s later): one skeleton"
-    bones = "bones fixed" if t.online_lag_s is None else "bones measured as it went"
+    bones = "bones given" if t.bones_given else "bones fixed" if t.online_lag_s is None else "bones measured as it went"
     console.print(
         f"{how} over {len(t.motion.frames)} frames, {bones}; {len(t.relabelled)} frame(s) relabelled, "
         f"{len(t.filled)} filled, {len(t.reinitialised)} reinitialised, {len(t.untracked)} without a pose",
