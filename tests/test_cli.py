@@ -343,6 +343,12 @@ def test_bones_that_do_not_fit_are_refused(capture, tmp_path, capsys, args, mess
     assert message in capsys.readouterr().err
     assert main(["run", str(capture), "-o", str(tmp_path / "res"), *GRID, "--bones", str(first / "keypoints3d.json")]) == EXIT_USAGE
     assert "not a hullpose skeleton file" in capsys.readouterr().err
+    broken = json.loads((first / "skeleton.json").read_text())
+    knee = next(j for j in broken["joints"] if j["name"] == "left_knee")
+    knee["length"], knee["offset"] = 0.0, [0.0, 0.0, 0.0]
+    (tmp_path / "broken.json").write_text(json.dumps(broken))
+    assert main(["run", str(capture), "-o", str(tmp_path / "res"), *GRID, "--bones", str(tmp_path / "broken.json")]) == EXIT_USAGE
+    assert "broken.json: bone lengths must be positive: left_knee" in capsys.readouterr().err
 
 
 def test_a_single_frame_keeps_its_per_frame_keypoints(capture, tmp_path, capsys):

@@ -54,6 +54,7 @@ from hullpose.pipeline import (
 )
 from hullpose.synthetic import MOTIONS, write_capture
 from hullpose.tracking import TrackingParams
+from hullpose.tracking.bones import known_bones
 from hullpose.tracking.online import OnlineParams
 from hullpose.skeleton.thinning import METHODS as THINNING_METHODS
 from hullpose.hull.volume import DEFAULT_GRID_HEIGHT
@@ -674,7 +675,7 @@ def _tracking_params(args) -> TrackingParams:
     try:
         return TrackingParams(cutoff_hz=args.smoothing_hz, bones=bones)
     except ValueError as exc:
-        raise HullposeError(f"{args.bones}: {exc}" if bones is not None else str(exc)) from None
+        raise HullposeError(str(exc)) from None
 
 
 def _bones_of(path: Path, units: str) -> tuple[float, ...]:
@@ -682,7 +683,10 @@ def _bones_of(path: Path, units: str) -> tuple[float, ...]:
     motion, meta = read_skeleton(path)
     if meta["units"] != units:
         raise HullposeError(f"{path}: its bones are in {meta['units']!r}, this run's units are {units!r} (--units)")
-    return tuple(float(v) for v in motion.skeleton.lengths)
+    try:
+        return known_bones(motion.skeleton.lengths)
+    except ValueError as exc:
+        raise HullposeError(f"{path}: {exc}") from None
 
 
 def _online_params(args, tracking: TrackingParams | None) -> OnlineParams | None:

@@ -17,9 +17,8 @@ Axis legend: F frames, K = 18 keypoints.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import reduce
 from typing import Sequence
 
@@ -189,7 +188,7 @@ def track(
         points, conf = _bridged(fit, points, conf, params.fitted_confidence)
         points, conf = _with_hull_evidence(fit, points, conf, _placed(medial, at, grid.length), _placed(hulls, at, grid.length), fps / grid.step)
         fit = _fit(points, conf, grid, fps, params)
-    return dataclasses.replace(fit.tracked(frames, at, grid, relabelled), bones_given=params.bones is not None)
+    return replace(fit.tracked(frames, at, grid, relabelled), bones_given=params.bones is not None)
 
 
 def _on_timeline(kp: np.ndarray, at: np.ndarray, length: int) -> tuple[np.ndarray, np.ndarray]:
