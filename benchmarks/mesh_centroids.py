@@ -93,9 +93,10 @@ def offsets(verts: np.ndarray, tris: np.ndarray, head_depth: float, foot_height:
     """Per part (head, the +x foot): vertex centroid minus area centroid, vertex minus volume centroid and
     area minus volume centroid (metres)."""
     out = {}
+    tri_y = verts[tris][:, :, 1]
     for name, (vert_in, tri_in, y_range, x_range) in part_masks(verts, tris, head_depth, foot_height).items():
         vertex, area = centroids(verts, tris, vert_in, tri_in)
-        near = tris[(verts[tris][:, :, 1].max(axis=1) > y_range[0]) & (verts[tris][:, :, 1].min(axis=1) < y_range[1])]
+        near = tris[(tri_y.max(axis=1) > y_range[0]) & (tri_y.min(axis=1) < y_range[1])]  # those the part's rays can cross
         volume = volume_centroid(verts[near], y_range, x_range, step)
         out[name] = {"vertex - area": vertex - area, "vertex - volume": vertex - volume, "area - volume": area - volume}
     return out
