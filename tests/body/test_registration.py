@@ -13,6 +13,7 @@ from hullpose.pipeline import PipelineOptions, Reconstructor
 from hullpose.body import register
 from hullpose.body.cues import surface_voxels
 from hullpose.body.curves import sphere_fit
+from hullpose.body.extremities import FLOOR_REACH, FLOOR_WEIGHT, floor_penalty
 from hullpose.hull.volume import Volume
 
 
@@ -252,6 +253,36 @@ def test_an_elbow_is_not_taken_at_the_turn_of_the_arm_into_the_torso():
     np.testing.assert_allclose(elbow, [55, 0, -(expect - 55)], atol=1.5)
     hand, confidence = arm.end  # no hull to take the hand's centroid from: the branch's end
     assert confidence == 0.5 and np.allclose(hand, pts[-1], atol=1.0)
+
+
+def test_feet_stand_on_the_floor_not_on_a_four_camera_rings_phantom_leg(tmp_path):
+    """Four cameras at right angles see a walker's crossed legs as a 2 x 2 grid of columns: two real legs
+    and two phantoms, whose paths part from a real leg's halfway down the thigh and whose ends hang above
+    the floor. The feet are the real ones in every frame (at a fixed small weight for standing lowest,
+    a phantom and one real foot were taken for the feet in over half of the frames)."""
+    root = synthetic.write_capture(tmp_path / "walk4", motion="walk", frames=40, cameras=4, size=(480, 360), rgb=False)
+    cap = open_capture(root)
+    rec = Reconstructor(cap)
+    gt_frames, gt, _ = read_keypoints(root / "gt" / "keypoints3d.json")
+    feet = [INDEX["left_foot"], INDEX["right_foot"]]
+    on_their_feet = []
+    for f in cap.frames[::2]:
+        found = rec.keypoints(f).keypoints[feet, :3]
+        truth = gt[gt_frames.index(f), feet, :3]
+        nearest = np.nanmin(np.linalg.norm(truth[:, None] - found[None], axis=2), axis=1)  # either labelling
+        on_their_feet.append(bool(np.all(nearest < 0.1)))
+    assert np.mean(on_their_feet) >= 0.9, on_their_feet
+
+
+def test_standing_lowest_counts_most_near_the_floor():
+    """The floor's cost grows at FLOOR_WEIGHT a voxel near the floor and levels off above knee height, so a
+    kicked foot is not given up for a hand held a little lower."""
+    stature0 = 200.0
+    penalty = [floor_penalty(h, stature0) for h in (0.0, 1.0, 20.0, 40.0, 120.0, 140.0)]
+    assert penalty[0] == 0.0
+    assert penalty[1] == pytest.approx(FLOOR_WEIGHT, rel=0.05)
+    assert penalty[3] - penalty[2] > 5 * (penalty[5] - penalty[4]) > 0
+    assert penalty[-1] < FLOOR_WEIGHT * FLOOR_REACH * stature0
 
 
 def test_sphere_fit_recovers_a_sphere():

@@ -5,10 +5,13 @@ can be farther than a foot, so among the farthest extremities we take the pair w
 part latest (at the pelvis, not the chest), each going on for at least a leg's length's share after
 parting (so two fingers of one hand are not a pair), and that stands lowest. Parting later than the
 crotch earns nothing more: in a deep squat a knee's tip is an end point, and the foot below it parts
-from it at the knee, later than the two feet part at the pelvis.
+from it at the knee, later than the two feet part at the pelvis. Standing lowest counts most near the
+floor: on four cameras the hull grows phantom legs, whose ends hang above it (:func:`floor_penalty`).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -18,6 +21,12 @@ from hullpose.body.proportions import ANKLE_RADIUS, SHANK
 #: The crown-to-crotch depth (crotch height 0.48 H), in rough-stature units; any value from 0.4 to 0.55
 #: gives the same keypoints on every shared capture.
 CROTCH_DEPTH = 0.52
+#: Feet stand on the floor. Near it, each voxel of an end's height above the hull's lowest point costs
+#: this much, against 1.5 per voxel of later parting (:func:`pair_score`)...
+FLOOR_WEIGHT = 4.0
+#: ...and the cost fades with height on this scale (rough-stature units; about knee height): how high a
+#: kicked foot or a raised hand is says little about which of them is a foot.
+FLOOR_REACH = 0.25
 
 
 def pair_score(ev: Evidence, head, a, b, lift: dict, stature0: float) -> tuple[float, object]:
@@ -30,10 +39,24 @@ def pair_score(ev: Evidence, head, a, b, lift: dict, stature0: float) -> tuple[f
     # the paths' lengths from the head, with the part down to the parting counted at most to the crotch
     depth = min(d_split, CROTCH_DEPTH * stature0)
     score = 1.5 * depth + 0.25 * (tree.dist(split, a) + tree.dist(split, b)) + (0 if legs_long else -10 * stature0)
-    # feet stand on the floor, hands rarely reach it: half a voxel of height above the hull's lowest point
-    # costs as much as a voxel of later parting, so the pair nearest the floor wins where the geodesic
-    # cues are close (hands by the knees in a deep squat, a dancer's arm swept low)
-    return score - 0.5 * (lift[a] + lift[b]), split
+    return score - floor_penalty(lift[a], stature0) - floor_penalty(lift[b], stature0), split
+
+
+def floor_penalty(lift: float, stature0: float) -> float:
+    """What an end ``lift`` voxels above the hull's lowest point loses as a foot (voxels of
+    :func:`pair_score`): :data:`FLOOR_WEIGHT` a voxel near the floor, fading on the scale of
+    :data:`FLOOR_REACH` x ``stature0``, so at most ``FLOOR_WEIGHT * FLOOR_REACH * stature0``.
+
+    Feet stand on the floor and hands rarely reach it, so the pair nearest the floor wins where the
+    geodesic cues are close (hands by the knees in a deep squat). On four cameras that cue decides: where
+    the legs' silhouettes cross, the hull grows phantom legs (a real leg's place seen by one pair of
+    cameras, the other's by the other pair), whose paths part from a real leg's halfway down the thigh,
+    later than the two real legs part at the pelvis, and whose ends hang some 0.1 H above the floor (the
+    cameras look down on the feet). At a fixed 0.5 per voxel, the phantom and one real foot were taken
+    for the feet in over half of a 4-camera walk's frames (per frame 140 mm MPJPE, now 34).
+    """
+    reach = FLOOR_REACH * stature0
+    return FLOOR_WEIGHT * reach * -math.expm1(-max(lift, 0.0) / reach) if reach > 0 else 0.0
 
 
 def limb_radius(ev: Evidence, head, n, stature0: float) -> float:
