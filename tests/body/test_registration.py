@@ -13,7 +13,8 @@ from hullpose.pipeline import PipelineOptions, Reconstructor
 from hullpose.body import register
 from hullpose.body.cues import surface_voxels
 from hullpose.body.curves import sphere_fit
-from hullpose.body.extremities import FLOOR_REACH, FLOOR_WEIGHT, floor_penalty
+from hullpose.body.extremities import FLOOR_REACH, FLOOR_SLOPE, FLOOR_WEIGHT, floor_penalty
+from hullpose.body.proportions import ANKLE_HEIGHT
 from hullpose.hull.volume import Volume
 
 
@@ -274,15 +275,19 @@ def test_feet_stand_on_the_floor_not_on_a_four_camera_rings_phantom_leg(tmp_path
     assert np.mean(on_their_feet) >= 0.9, on_their_feet
 
 
-def test_standing_lowest_counts_most_near_the_floor():
-    """The floor's cost grows at FLOOR_WEIGHT a voxel near the floor and levels off above knee height, so a
-    kicked foot is not given up for a hand held a little lower."""
+def test_standing_lowest_counts_most_just_above_an_ankles_height():
+    """Within an ankle's height every end stands on the floor (a toe, a heel: the geodesic cues choose);
+    above it each voxel of height costs FLOOR_WEIGHT more, levelling off above knee height, so a kicked
+    foot is not given up for a hand held a little lower."""
     stature0 = 200.0
-    penalty = [floor_penalty(h, stature0) for h in (0.0, 1.0, 20.0, 40.0, 120.0, 140.0)]
-    assert penalty[0] == 0.0
-    assert penalty[1] == pytest.approx(FLOOR_WEIGHT, rel=0.05)
-    assert penalty[3] - penalty[2] > 5 * (penalty[5] - penalty[4]) > 0
-    assert penalty[-1] < FLOOR_WEIGHT * FLOOR_REACH * stature0
+    ankle = ANKLE_HEIGHT * stature0
+    def slope(h):
+        return floor_penalty(h + 0.5, stature0) - floor_penalty(h - 0.5, stature0)
+    assert floor_penalty(0.0, stature0) == 0.0
+    assert slope(0.5 * ankle) == pytest.approx(FLOOR_SLOPE)
+    assert slope(ankle + 2.0) == pytest.approx(FLOOR_SLOPE + FLOOR_WEIGHT, rel=0.05)
+    assert slope(ankle + 2 * FLOOR_REACH * stature0) < FLOOR_SLOPE + 0.2 * FLOOR_WEIGHT
+    assert floor_penalty(150.0, stature0) - FLOOR_SLOPE * 150.0 < FLOOR_WEIGHT * FLOOR_REACH * stature0
 
 
 def test_sphere_fit_recovers_a_sphere():

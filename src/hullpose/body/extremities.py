@@ -16,16 +16,18 @@ import math
 import numpy as np
 
 from hullpose.body.evidence import Evidence
-from hullpose.body.proportions import ANKLE_RADIUS, SHANK
+from hullpose.body.proportions import ANKLE_HEIGHT, ANKLE_RADIUS, SHANK
 
 #: The crown-to-crotch depth (crotch height 0.48 H), in rough-stature units; any value from 0.4 to 0.55
 #: gives the same keypoints on every shared capture.
 CROTCH_DEPTH = 0.52
-#: Feet stand on the floor. Near it, each voxel of an end's height above the hull's lowest point costs
-#: this much, against 1.5 per voxel of later parting (:func:`pair_score`)...
+#: Feet stand on the floor, hands rarely reach it: each voxel of an end's height above the hull's lowest
+#: point costs this much, against 1.5 per voxel of later parting (:func:`pair_score`)...
+FLOOR_SLOPE = 0.5
+#: ...and above an ankle's height (:data:`~hullpose.body.proportions.ANKLE_HEIGHT`) this much more...
 FLOOR_WEIGHT = 4.0
-#: ...and the cost fades with height on this scale (rough-stature units; about knee height): how high a
-#: kicked foot or a raised hand is says little about which of them is a foot.
+#: ...fading on this scale (rough-stature units; about knee height): how high a kicked foot or a raised
+#: hand is says little about which of them is a foot.
 FLOOR_REACH = 0.25
 
 
@@ -44,19 +46,23 @@ def pair_score(ev: Evidence, head, a, b, lift: dict, stature0: float) -> tuple[f
 
 def floor_penalty(lift: float, stature0: float) -> float:
     """What an end ``lift`` voxels above the hull's lowest point loses as a foot (voxels of
-    :func:`pair_score`): :data:`FLOOR_WEIGHT` a voxel near the floor, fading on the scale of
-    :data:`FLOOR_REACH` x ``stature0``, so at most ``FLOOR_WEIGHT * FLOOR_REACH * stature0``.
+    :func:`pair_score`): :data:`FLOOR_SLOPE` a voxel, and above an ankle's height :data:`FLOOR_WEIGHT`
+    a voxel more, fading on the scale of :data:`FLOOR_REACH` x ``stature0``.
 
     Feet stand on the floor and hands rarely reach it, so the pair nearest the floor wins where the
-    geodesic cues are close (hands by the knees in a deep squat). On four cameras that cue decides: where
-    the legs' silhouettes cross, the hull grows phantom legs (a real leg's place seen by one pair of
-    cameras, the other's by the other pair), whose paths part from a real leg's halfway down the thigh,
-    later than the two real legs part at the pelvis, and whose ends hang some 0.1 H above the floor (the
-    cameras look down on the feet). At a fixed 0.5 per voxel, the phantom and one real foot were taken
-    for the feet in over half of a 4-camera walk's frames (per frame 140 mm MPJPE, now 34).
+    geodesic cues are close (hands by the knees in a deep squat). Within an ankle's height every end
+    stands on it (a foot's toe and heel, a noisy mask's spurs), and the geodesic cues choose. On four
+    cameras the height decides: where the legs' silhouettes cross, the hull grows phantom legs (a real
+    leg's place seen by one pair of cameras, the other's by the other pair), whose paths part from a
+    real leg's halfway down the thigh, later than the two real legs part at the pelvis, and whose ends
+    hang 0.1-0.2 H above the floor (the cameras look down on the feet). At a fixed 0.5 per voxel the
+    phantom and one real foot were taken for the feet in over half of a 4-camera walk's frames (per
+    frame 140 mm MPJPE, now 34).
     """
+    lift = max(lift, 0.0)
     reach = FLOOR_REACH * stature0
-    return FLOOR_WEIGHT * reach * -math.expm1(-max(lift, 0.0) / reach) if reach > 0 else 0.0
+    above = max(lift - ANKLE_HEIGHT * stature0, 0.0)
+    return FLOOR_SLOPE * lift + (FLOOR_WEIGHT * reach * -math.expm1(-above / reach) if reach > 0 else 0.0)
 
 
 def limb_radius(ev: Evidence, head, n, stature0: float) -> float:
