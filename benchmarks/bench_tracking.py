@@ -7,11 +7,13 @@ acceleration error and the spread of the limb bones' lengths; then the time trac
 against the per-frame pipeline's. Prints markdown tables.
 
     python benchmarks/bench_tracking.py [--captures walk,kick] [--smoothing-hz 6] [--per-keypoint] [--online [--known-bones]] [--definitions] [--attribution] [--notch-percentile 98] [--max-relative-radius 0.02]
-    python benchmarks/bench_tracking.py --synthetic [--frames 40] [--online]
+    python benchmarks/bench_tracking.py --synthetic [--frames 40] [--online] [--rings 4] [--camera-heights 1.2,2.4] [--stature 1.5]
     python benchmarks/bench_tracking.py --every 3   # every 3rd frame: the captures at a third of their frame rate
 
 ``--synthetic`` measures the same on the package's own capsule body instead (no shared data needed):
-every built-in motion, a full turn among them, on rings of 12, 8, 6 and 4 cameras (480x360 px masks).
+every built-in motion, a full turn among them, on rings of 12, 8, 6 and 4 cameras (480x360 px masks;
+``--rings`` picks some, ``--camera-heights`` sets the cameras' heights, alternating around a ring, and
+``--stature`` the body's height).
 ``--per-keypoint`` also prints each keypoint's tracked error per capture; ``--online`` also tracks each
 capture online (``hullpose run --online``: each frame from the frames before it, at the default lag and
 with none) and prints what that costs against the offline track; with ``--known-bones`` also at the
@@ -95,6 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--smoothing-hz", type=float, default=TrackingParams.cutoff_hz)
     ap.add_argument("--synthetic", action="store_true", help="the package's synthetic captures instead of the shared ones")
     ap.add_argument("--frames", type=int, default=40, help="frames of each synthetic capture (default 40)")
+    ap.add_argument("--rings", default=",".join(map(str, RINGS)), help="with --synthetic: the rings' camera counts (default 12,8,6,4)")
+    ap.add_argument("--camera-heights", default="2.0", help="with --synthetic: the cameras' heights, m, alternating around each ring (default 2.0)")
+    ap.add_argument("--stature", type=float, default=1.75, help="with --synthetic: the capsule body's height, m (default 1.75)")
     ap.add_argument("--per-keypoint", action="store_true", help="also print each keypoint's tracked error")
     ap.add_argument("--online", action="store_true", help="also track online (default lag, and none) against offline")
     ap.add_argument("--notch-percentile", type=float, default=RaggedParams.notch_percentile, help="ragged masks' closing radius percentile")
@@ -112,14 +117,22 @@ def main(argv: list[str] | None = None) -> int:
     if args.synthetic:
         with tempfile.TemporaryDirectory() as tmp:
             captures = {}
+            heights = [float(h) for h in args.camera_heights.split(",")]
             for motion in synthetic.MOTIONS:
-                for cameras in RINGS:
+                for cameras in (int(n) for n in args.rings.split(",")):
                     root = Path(tmp) / f"{motion}_{cameras}"
-                    synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=cameras, size=(480, 360), rgb=False)
+                    synthetic.write_capture(root, motion=motion, frames=args.frames, cameras=synthetic_ring(cameras, heights), rgb=False, height=args.stature)
                     captures[f"{motion}, {cameras}"] = root
             return _report(captures, params, args.per_keypoint, args.online, options, args.every, args.definitions, args.attribution, args.known_bones)
     names = args.captures.split(",") if args.captures else sorted(p.name for p in SHARED.iterdir() if (p / GROUND_TRUTH).is_file())
     return _report({name: SHARED / name for name in names}, params, args.per_keypoint, args.online, options, args.every, args.definitions, args.attribution, args.known_bones)
+
+
+def synthetic_ring(cameras: int, heights: list[float], size: tuple[int, int] = (480, 360)) -> list:
+    """A ring of ``cameras`` cameras of ``size`` pixels around the synthetic capture's centre, the k-th at
+    ``heights[k % len(heights)]`` metres (one height: the package's default ring)."""
+    rings = [synthetic.ring_cameras(cameras, size=size, height=h) for h in heights]
+    return [rings[k % len(rings)][k] for k in range(cameras)]
 
 
 #: The online runs of ``--online``: (label, lag in seconds).
