@@ -259,8 +259,8 @@ def test_an_elbow_is_not_taken_at_the_turn_of_the_arm_into_the_torso():
 def test_feet_stand_on_the_floor_not_on_a_four_camera_rings_phantom_leg(tmp_path):
     """Four cameras at right angles see a walker's crossed legs as a 2 x 2 grid of columns: two real legs
     and two phantoms, whose paths part from a real leg's halfway down the thigh and whose ends hang above
-    the floor. The feet are the real ones in every frame (at a fixed small weight for standing lowest,
-    a phantom and one real foot were taken for the feet in over half of the frames)."""
+    the floor. The feet are the real ones in at least nine frames in ten (at a fixed small weight for
+    standing lowest, a phantom and one real foot were taken for the feet in over half of the frames)."""
     root = synthetic.write_capture(tmp_path / "walk4", motion="walk", frames=40, cameras=4, size=(480, 360), rgb=False)
     cap = open_capture(root)
     rec = Reconstructor(cap)

@@ -5,8 +5,9 @@ can be farther than a foot, so among the farthest extremities we take the pair w
 part latest (at the pelvis, not the chest), each going on for at least a leg's length's share after
 parting (so two fingers of one hand are not a pair), and that stands lowest. Parting later than the
 crotch earns nothing more: in a deep squat a knee's tip is an end point, and the foot below it parts
-from it at the knee, later than the two feet part at the pelvis. Standing lowest counts most near the
-floor: on four cameras the hull grows phantom legs, whose ends hang above it (:func:`floor_penalty`).
+from it at the knee, later than the two feet part at the pelvis. Standing lowest counts most from an
+ankle's height up: on four cameras the hull grows phantom legs, whose ends hang above the floor
+(:func:`floor_penalty`).
 """
 
 from __future__ import annotations
