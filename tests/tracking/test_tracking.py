@@ -34,6 +34,20 @@ def test_swapped_labels_are_restored():
     assert untouched.relabelled == {}
 
 
+def test_arms_swapped_at_the_end_of_a_sequence_are_swapped_back():
+    """A run of swapped frames at a sequence's end has one jump to weigh against relabelling every frame
+    of it, where a run in the middle has two: the swap cost must leave a few frames' run worth mending.
+    Four frames' arms swapped at a walk's end stayed swapped at the old cost (under every noise seed)."""
+    truth = walk(45)
+    arms = [INDEX[f"{s}_{p}"] for s in ("left", "right") for p in ("elbow", "hand")]
+    for seed in range(3):
+        kp = observed(truth, 0.01, seed=seed)
+        kp[-4:, arms] = kp[-4:][:, [MIRROR[k] for k in arms]]
+        result = track(list(range(45)), kp, FPS)
+        assert result.relabelled == {f: "arms swapped" for f in range(41, 45)}
+        assert errors(result.keypoints, truth).max() < 0.03
+
+
 def test_each_labelling_swaps_what_its_name_says():
     from hullpose.tracking.labels import LABELLING_NAMES
 

@@ -60,8 +60,11 @@ class TrackingParams:
     outlier_scale: float = 0.03
     #: A bone this far off the sequence's length makes its far keypoint weak evidence.
     length_tolerance: float = 0.045
-    #: What relabelling a frame's left and right limbs costs, as a mean displacement.
-    swap_cost: float = 0.02
+    #: What relabelling a frame's left and right limbs costs, as a mean displacement (a share of the body's
+    #: size). At 0.02 the arms swapped in the last six frames of a four-camera kick stayed swapped:
+    #: relabelling those frames cost more than the one jump they leave (hands 0.7 m apart). 0.015 mends
+    #: it and moves nothing else on the shared captures at every 1st, 2nd or 3rd frame.
+    swap_cost: float = 0.015
     #: Evidence rejected for longer than this (seconds) means the track was lost: it restarts after it.
     lost_after_s: float = 0.5
     #: A frame is rejected when its keypoints keep less than this share of their weight on average.
