@@ -1,4 +1,4 @@
-"""Tracking on a whole shared capture (regression guard): the deep squat, whose per-frame method takes a hand
+"""Tracking on whole shared captures (regression guards). The deep squat, whose per-frame method takes a hand
 by the knee for a foot for a stretch of frames (10 % of its frames over 100 mm per frame).
 
 Tracked, squat must stay within its target (MPJPE 25 mm, no frame over 100 mm, presence 100 %, constant
@@ -56,3 +56,20 @@ def test_kick_seen_by_six_cameras_has_no_frame_over_100_mm():
     assert before.over_100 > 0.05
     assert after.over_100 == 0 and after.swapped == 0, f"{100 * after.over_100:.1f} % of frames over 100 mm"
     assert after.mpjpe_mm < 40.0, f"tracked MPJPE {after.mpjpe_mm:.1f} mm"
+
+
+@pytest.mark.skipif(not (DATA / "kick").is_dir(), reason=f"shared data not found at {DATA}")
+def test_kick_on_four_cameras_has_the_arms_swapped_back_at_its_end():
+    """Four of kick's cameras, every other one (the high ring): the per-frame method swaps the arms in the
+    last six frames, where a swapped run has one jump to weigh against relabelling each of its frames.
+    At a swap cost of 2 % of the body's size the track kept them (11.7 % of frames over 100 mm)."""
+    names = [c.name for c in open_capture(DATA / "kick").cameras]
+    cap = open_capture(DATA / "kick", exclude=tuple(names[0::2]))
+    rec = Reconstructor(cap)
+    results = [rec.keypoints(f) for f in cap.frames]
+    result = track(cap.frames, np.stack([r.keypoints for r in results]), None, medial=[r.medial for r in results], hulls=[r.hull for r in results])
+    assert all(result.relabelled.get(f) == "arms swapped" for f in cap.frames[-6:]), result.relabelled
+    frames, gt, _ = read_keypoints(DATA / "kick" / "gt" / "keypoints3d.json")
+    after = evaluate_arrays(result.keypoints, gt[[list(frames).index(f) for f in cap.frames]])
+    assert after.over_100 == 0 and after.swapped == 0, f"{100 * after.over_100:.1f} % of frames over 100 mm"
+    assert after.mpjpe_mm < 50.0, f"tracked MPJPE {after.mpjpe_mm:.1f} mm"
