@@ -1,5 +1,6 @@
-"""Tracking on whole shared captures (regression guards). The deep squat, whose per-frame method takes a hand
-by the knee for a foot for a stretch of frames (10 % of its frames over 100 mm per frame).
+"""Tracking on whole shared captures (regression guards): the deep squat, whose per-frame method takes a
+hand by the knee for a foot for a stretch of frames (10 % of its frames over 100 mm per frame), and kick
+seen by six and by four of its cameras.
 
 Tracked, squat must stay within its target (MPJPE 25 mm, no frame over 100 mm, presence 100 %, constant
 bones); the README's tracking table has the measured numbers. Skipped without ../shared/data.

@@ -37,7 +37,7 @@ def test_swapped_labels_are_restored():
 def test_arms_swapped_at_the_end_of_a_sequence_are_swapped_back():
     """A run of swapped frames at a sequence's end has one jump to weigh against relabelling every frame
     of it, where a run in the middle has two: the swap cost must leave a few frames' run worth mending.
-    Four frames' arms swapped at a walk's end stayed swapped at the old cost (under every noise seed)."""
+    Four frames' arms swapped at a walk's end stayed swapped at the old cost (under each of ten noise seeds)."""
     truth = walk(45)
     arms = [INDEX[f"{s}_{p}"] for s in ("left", "right") for p in ("elbow", "hand")]
     for seed in range(3):

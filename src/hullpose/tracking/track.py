@@ -63,7 +63,7 @@ class TrackingParams:
     #: What relabelling a frame's left and right limbs costs, as a mean displacement (a share of the body's
     #: size). At 0.02 the arms swapped in the last six frames of a four-camera kick stayed swapped:
     #: relabelling those frames cost more than the one jump they leave (hands 0.7 m apart). 0.015 mends
-    #: it and moves nothing else on the shared captures at every 1st, 2nd or 3rd frame.
+    #: it and leaves the shared captures' offline tracks, at every 1st, 2nd or 3rd frame, as they were.
     swap_cost: float = 0.015
     #: Evidence rejected for longer than this (seconds) means the track was lost: it restarts after it.
     lost_after_s: float = 0.5
