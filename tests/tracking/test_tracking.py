@@ -20,6 +20,9 @@ from hullpose.tracking.smoothing import penalty_for_cutoff, whittaker
 
 from walker_sequences import FPS, errors, guard, kicked, observed, walk
 
+#: The arms' branches, which the per-frame model sides on their own: elbows and hands.
+ARMS = [INDEX[f"{side}_{part}"] for side in ("left", "right") for part in ("elbow", "hand")]
+
 
 def test_swapped_labels_are_restored():
     truth = walk(45)
@@ -39,10 +42,9 @@ def test_arms_swapped_at_the_end_of_a_sequence_are_swapped_back():
     of it, where a run in the middle has two: the swap cost must leave a few frames' run worth mending.
     Four frames' arms swapped at a walk's end stayed swapped at the old cost (under each of ten noise seeds)."""
     truth = walk(45)
-    arms = [INDEX[f"{s}_{p}"] for s in ("left", "right") for p in ("elbow", "hand")]
     for seed in range(3):
         kp = observed(truth, 0.01, seed=seed)
-        kp[-4:, arms] = kp[-4:][:, [MIRROR[k] for k in arms]]
+        kp[-4:, ARMS] = kp[-4:][:, [MIRROR[k] for k in ARMS]]
         result = track(list(range(45)), kp, FPS)
         assert result.relabelled == {f: "arms swapped" for f in range(41, 45)}
         assert errors(result.keypoints, truth).max() < 0.03
@@ -74,8 +76,7 @@ def test_arms_crossed_over_a_still_trunk_are_uncrossed():
     moving the shoulders."""
     truth = walk(30)
     kp = observed(truth, 0.01, seed=8)
-    arms = [INDEX[f"{s}_{p}"] for s in ("left", "right") for p in ("elbow", "hand")]
-    kp[10:14, arms] = kp[10:14][:, [MIRROR[k] for k in arms]]
+    kp[10:14, ARMS] = kp[10:14][:, [MIRROR[k] for k in ARMS]]
     result = track(list(range(30)), kp, FPS)
     assert set(result.relabelled) == {10, 11, 12, 13} and set(result.relabelled.values()) == {"arms swapped"}
     assert errors(result.keypoints, truth).max() < 0.03
