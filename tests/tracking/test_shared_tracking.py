@@ -20,7 +20,10 @@ from hullpose.tracking import track
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
-pytestmark = pytest.mark.skipif(not (DATA / "squat").is_dir(), reason=f"shared data not found at {DATA}")
+
+def needs(name: str) -> pytest.MarkDecorator:
+    """Skip a test when shared capture ``name`` is not there."""
+    return pytest.mark.skipif(not (DATA / name).is_dir(), reason=f"shared data not found at {DATA / name}")
 
 
 def reconstructed(name: str, exclude: tuple[str, ...] = ()) -> tuple[list[int], list, np.ndarray]:
@@ -36,6 +39,7 @@ def camera_names(name: str) -> list[str]:
     return [c.name for c in open_capture(DATA / name).cameras]
 
 
+@needs("squat")
 def test_the_deep_squat_is_tracked_within_its_target():
     frames, results, gt = reconstructed("squat")
     per_frame = np.stack([r.keypoints for r in results])
@@ -47,7 +51,7 @@ def test_the_deep_squat_is_tracked_within_its_target():
     assert after.bone_spread_mm < 2.0
 
 
-@pytest.mark.skipif(not (DATA / "kick").is_dir(), reason=f"shared data not found at {DATA}")
+@needs("kick")
 def test_kick_seen_by_six_cameras_has_no_frame_over_100_mm():
     """Six of kick's eight cameras (two opposite ones left out): the per-frame method takes the fists of
     the guard for the head in five of the first nine frames, and the track must not follow them (it did
@@ -63,7 +67,7 @@ def test_kick_seen_by_six_cameras_has_no_frame_over_100_mm():
     assert after.mpjpe_mm < 40.0, f"tracked MPJPE {after.mpjpe_mm:.1f} mm"
 
 
-@pytest.mark.skipif(not (DATA / "kick").is_dir(), reason=f"shared data not found at {DATA}")
+@needs("kick")
 def test_kick_on_four_cameras_has_the_arms_swapped_back_at_its_end():
     """Four of kick's cameras, every other one (the high ring): the per-frame method swaps the arms in the
     last six frames, where a swapped run has one jump to weigh against relabelling each of its frames.

@@ -40,7 +40,8 @@ def test_swapped_labels_are_restored():
 def test_arms_swapped_at_the_end_of_a_sequence_are_swapped_back():
     """A run of swapped frames at a sequence's end has one jump to weigh against relabelling every frame
     of it, where a run in the middle has two: the swap cost must leave a few frames' run worth mending.
-    Four frames' arms swapped at a walk's end stayed swapped at the old cost (under each of ten noise seeds)."""
+    Four frames' arms swapped at a walk's end stayed swapped at the old cost under each of ten noise
+    seeds (measured); three of them are run here."""
     truth = walk(45)
     for seed in range(3):
         kp = observed(truth, 0.01, seed=seed)
